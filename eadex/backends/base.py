@@ -1,0 +1,160 @@
+"""The ``SimBackend`` protocol: what every simulator implements, batched over ``num_envs``.
+
+All arrays are ``numpy.ndarray`` of float64 with leading dimension ``num_envs`` (the env layer
+converts to torch). Units SI, quaternions wxyz, world z-up. Names are scene-qualified:
+hand joints and links ``"{side}/{name}"``, object parts ``"object/bottom"``, ``"object/top"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from eadex.scene import SceneSpec
+
+#: Columns of :attr:`ContactReport.force`: what a body is touched by.
+CONTACT_TARGETS: tuple[str, ...] = ("object/bottom", "object/top", "platform", "hand")
+
+
+@dataclass
+class SimState:
+    """Full simulator state of ``num_envs`` environments (a round trip through ``set_state`` is exact).
+
+    Attributes:
+        hand_qpos, hand_qvel: (N, J) every hand joint in ``backend.hand_joint_names`` order
+            (per hand: actuated then mimic joints; hands left then right). rad or m, and per s.
+        object_pos: (N, 3) world position of the object's bottom part.
+        object_quat: (N, 4) world orientation, wxyz, unit norm.
+        object_linvel: (N, 3) world linear velocity of the bottom part's frame origin (m/s).
+        object_angvel: (N, 3) world angular velocity (rad/s).
+        object_angle: (N,) articulation (hinge) angle (rad).
+        object_angle_vel: (N,) hinge velocity (rad/s).
+    """
+
+    hand_qpos: np.ndarray
+    hand_qvel: np.ndarray
+    object_pos: np.ndarray
+    object_quat: np.ndarray
+    object_linvel: np.ndarray
+    object_angvel: np.ndarray
+    object_angle: np.ndarray
+    object_angle_vel: np.ndarray
+
+    def copy(self) -> SimState:
+        """Deep copy."""
+        return SimState(**{f.name: np.array(getattr(self, f.name), copy=True) for f in fields(self)})
+
+    def select(self, env_ids: np.ndarray) -> SimState:
+        """The sub-batch ``env_ids``."""
+        return SimState(**{f.name: np.array(getattr(self, f.name)[env_ids]) for f in fields(self)})
+
+    @property
+    def num_envs(self) -> int:
+        """Batch size."""
+        return int(self.hand_qpos.shape[0])
+
+
+@dataclass
+class ContactReport:
+    """Contacts of ``num_envs`` environments, summed per (body, target).
+
+    Attributes:
+        bodies: row names: every hand collision link (``"{side}/{link}"``), then
+            ``"object/bottom"``, ``"object/top"``.
+        targets: column names, :data:`CONTACT_TARGETS` (``"hand"`` = any link of a hand other
+            than the body itself).
+        force: (N, B, T, 3) summed normal force acting ON the body FROM the target, world frame (N).
+        position: (N, B, T, 3) force-magnitude-weighted mean contact point, world frame (m);
+            zeros where there is no contact.
+    """
+
+    bodies: tuple[str, ...]
+    targets: tuple[str, ...]
+    force: np.ndarray
+    position: np.ndarray
+
+    def body_index(self, name: str) -> int:
+        """Row index of a body; KeyError naming the known bodies."""
+        try:
+            return self.bodies.index(name)
+        except ValueError:
+            raise KeyError(f"no contact body {name!r}; known: {self.bodies}") from None
+
+    def target_index(self, name: str) -> int:
+        """Column index of a target."""
+        try:
+            return self.targets.index(name)
+        except ValueError:
+            raise KeyError(f"no contact target {name!r}; known: {self.targets}") from None
+
+
+@runtime_checkable
+class SimBackend(Protocol):
+    """A batched physics simulator for one :class:`~eadex.scene.SceneSpec`.
+
+    Construction: ``cls(spec, num_envs)``; build state = the spec's initial state in every env.
+    """
+
+    spec: SceneSpec
+    num_envs: int
+    #: every hand joint (actuated then mimic per hand), qualified, in state order
+    hand_joint_names: tuple[str, ...]
+    #: the actuated joints, qualified, in ``set_joint_targets`` order (per hand: wrist then fingers)
+    actuated_joint_names: tuple[str, ...]
+    #: (A, 2) lower/upper limits of the actuated joints
+    actuated_limits: np.ndarray
+    #: hand collision links, qualified (the ``ContactReport.bodies`` hand rows)
+    hand_link_names: tuple[str, ...]
+
+    def get_state(self) -> SimState:
+        """Current state of every env (copies)."""
+        ...
+
+    def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
+        """Write ``state`` (batch of ``len(env_ids)``, or all envs) and recompute derived quantities."""
+        ...
+
+    def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """PD position targets (N, A) for the actuated joints; mimic joints follow their sources."""
+        ...
+
+    def step(self) -> np.ndarray:
+        """Advance one control step (``spec.substeps`` physics steps); return (N,) bool: env diverged
+        (NaN/inf or exploding state). A diverged env keeps its garbage until ``set_state``."""
+        ...
+
+    def link_poses(self, names: tuple[str, ...] | list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of named links (hand links or ``object/bottom|top``): positions (N, K, 3), wxyz (N, K, 4)."""
+        ...
+
+    def contacts(self) -> ContactReport:
+        """Contact forces at the current state (see :class:`ContactReport`)."""
+        ...
+
+    def seed(self, seed: int) -> None:
+        """Reseed the backend's own random generator (used by nothing physical unless documented)."""
+        ...
+
+    def close(self) -> None:
+        """Release simulator resources; further calls are errors."""
+        ...
+
+
+PROTOCOL_MEMBERS: tuple[str, ...] = (
+    "spec",
+    "num_envs",
+    "hand_joint_names",
+    "actuated_joint_names",
+    "actuated_limits",
+    "hand_link_names",
+    "get_state",
+    "set_state",
+    "set_joint_targets",
+    "step",
+    "link_poses",
+    "contacts",
+    "seed",
+    "close",
+)

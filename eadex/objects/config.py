@@ -1,0 +1,37 @@
+"""Typed articulated-object configuration: two parts, ``bottom`` (root) and ``top`` on a hinge."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+PARTS: tuple[str, str] = ("bottom", "top")
+
+
+@dataclass(frozen=True)
+class ObjectConfig:
+    """One articulated object asset.
+
+    Attributes:
+        name: object name (``"box"``, ``"waffleiron"``, ``"mixer"``).
+        urdf: collision-only URDF: link ``bottom`` (root), link ``top``, revolute joint ``hinge``;
+            every convex collision piece is its own ``<collision>`` element.
+        hinge_limits: (lower, upper) articulation angle in rad.
+        masses: (bottom, top) in kg.
+        part_meshes: (bottom, top) watertight surface meshes in the part frames (for contacts, ADD).
+        rest_height: height (m) of the bottom frame above the surface the object stands on, when
+            resting with identity orientation.
+    """
+
+    name: str
+    urdf: Path
+    hinge_limits: tuple[float, float]
+    masses: tuple[float, float]
+    part_meshes: tuple[Path, Path]
+    rest_height: float = 0.0
+    joint: str = "hinge"
+
+    @property
+    def parts(self) -> tuple[str, str]:
+        """Part (link) names, root first."""
+        return PARTS

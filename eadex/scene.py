@@ -1,0 +1,105 @@
+"""Backend-independent scene description: what a :class:`~eadex.backends.SimBackend` builds.
+
+Conventions: SI units, wxyz quaternions, world z-up, joint order = hand config order. The
+platform is an axis-aligned box centred at ``(x, y, size_z / 2)`` on the ground (z = 0); the
+object's pose is the pose of its ``bottom`` part. Each hand's wrist joints are expressed in the
+world frame (its base is the world origin), so wrist joint values are the palm's world pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eadex.hands.config import HandConfig
+from eadex.objects.config import ObjectConfig
+
+
+@dataclass(frozen=True)
+class PlatformSpec:
+    """The static platform the object stands on (paper §4.1: 0.2 × 0.2 × 0.1 m)."""
+
+    size: tuple[float, float, float] = (0.2, 0.2, 0.1)
+    center_xy: tuple[float, float] = (0.0, 0.0)
+    friction: float = 1.0
+
+    @property
+    def top_z(self) -> float:
+        """Height of the platform's top face (m)."""
+        return self.size[2]
+
+    def contains_xy(self, xy: np.ndarray) -> np.ndarray:
+        """Boolean mask: which (..., 2) points lie over the platform's top face."""
+        half = np.asarray(self.size[:2]) / 2
+        d = np.abs(np.asarray(xy)[..., :2] - np.asarray(self.center_xy))
+        return np.all(d <= half, axis=-1)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Two hands (left, right), one articulated object, one platform.
+
+    Attributes:
+        hands: hand configs, left first then right (one of each side); may be a single hand.
+        object: the articulated object.
+        platform: the platform.
+        object_pos / object_quat: initial pose of the object's bottom part (wxyz).
+        object_angle: initial articulation angle (rad).
+        hand_qpos: initial joint positions per hand, ``hand.actuated_joints`` order; None -> wrist
+            at ``default_wrist_pose(side)`` and fingers at zero (clipped to limits).
+        timestep: physics step (s). ``substeps`` physics steps make one control step.
+        gravity: m/s².
+        gravity_compensation: fraction of the hands' weight cancelled (1.0 = all), equal on
+            every backend so a PD target means the same thing everywhere.
+        hand_self_collision: collide links of different collision groups of the same hand.
+        seed: seed of any randomness inside the backend.
+    """
+
+    hands: tuple[HandConfig, ...]
+    object: ObjectConfig
+    platform: PlatformSpec = field(default_factory=PlatformSpec)
+    object_pos: tuple[float, float, float] | None = None
+    object_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    object_angle: float = 0.0
+    hand_qpos: tuple[tuple[float, ...], ...] | None = None
+    timestep: float = 1.0 / 120.0
+    substeps: int = 2
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    gravity_compensation: float = 1.0
+    hand_self_collision: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        sides = [h.side for h in self.hands]
+        if len(set(sides)) != len(sides):
+            raise ValueError(f"SceneSpec.hands: one hand per side expected, got sides {sides}")
+        if self.substeps < 1 or self.timestep <= 0:
+            raise ValueError(f"SceneSpec: timestep must be > 0 and substeps >= 1, got {self.timestep}, {self.substeps}")
+        if self.hand_qpos is not None:
+            if len(self.hand_qpos) != len(self.hands):
+                raise ValueError("SceneSpec.hand_qpos: one tuple per hand expected")
+            for h, q in zip(self.hands, self.hand_qpos):
+                if len(q) != len(h.actuated_joints):
+                    raise ValueError(
+                        f"SceneSpec.hand_qpos[{h.side}]: {len(h.actuated_joints)} values expected, got {len(q)}"
+                    )
+
+    @property
+    def control_dt(self) -> float:
+        """Seconds per control step (``timestep * substeps``)."""
+        return self.timestep * self.substeps
+
+    @property
+    def initial_object_pos(self) -> tuple[float, float, float]:
+        """Object start position: given, or resting centred on the platform."""
+        if self.object_pos is not None:
+            return self.object_pos
+        x, y = self.platform.center_xy
+        return (x, y, self.platform.top_z + self.object.rest_height)
+
+
+def default_wrist_pose(side: str) -> tuple[float, ...]:
+    """A neutral wrist (x, y, z, roll, pitch, yaw) above and beside the platform, palm down."""
+    y = 0.15 if side == "left" else -0.15
+    return (0.0, y, 0.25, 0.0, 0.0, 0.0)
