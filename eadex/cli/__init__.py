@@ -1,0 +1,44 @@
+"""The ``eadex`` command. Each subcommand group lives in its own module exposing ``register(sub)``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: modules under ``eadex.cli`` that add subcommands; each has ``register(subparsers) -> None``
+#: and sets ``func`` (``args -> int``) on its parsers.
+_MODULES = ("info", "assets", "demo", "retarget", "train", "render")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser."""
+    parser = argparse.ArgumentParser(prog="eadex", description=__doc__)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in _MODULES:
+        try:
+            mod = importlib.import_module(f"eadex.cli.{name}")
+        except ModuleNotFoundError as e:
+            if e.name == f"eadex.cli.{name}":
+                continue  # subcommand group not part of this build
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``eadex`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (FileNotFoundError, ValueError, KeyError) as e:
+        print(f"eadex {args.command}: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

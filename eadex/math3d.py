@@ -1,0 +1,116 @@
+"""Batched rigid-body math in numpy. Quaternions are wxyz everywhere; ``xyzw`` helpers are for the edges.
+
+Every function broadcasts over leading dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """Reorder (..., 4) wxyz -> xyzw (PyBullet, scipy)."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """Reorder (..., 4) xyzw -> wxyz."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion with non-negative w (canonical hemisphere)."""
+    q = np.asarray(q, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of (..., 4) wxyz quaternions."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse of a unit quaternion)."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(..., 4) wxyz -> (..., 3, 3) rotation matrices."""
+    q = np.asarray(q, dtype=np.float64)
+    shape = q.shape[:-1]
+    return Rotation.from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_matrix().reshape(*shape, 3, 3)
+
+
+def mat_to_quat(m: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices -> (..., 4) wxyz with w >= 0."""
+    m = np.asarray(m, dtype=np.float64)
+    shape = m.shape[:-2]
+    return quat_normalize(xyzw_to_wxyz(Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat()).reshape(*shape, 4))
+
+
+def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
+    """(..., 3) axis-angle (rotation vector, rad) -> (..., 4) wxyz."""
+    aa = np.asarray(aa, dtype=np.float64)
+    shape = aa.shape[:-1]
+    return xyzw_to_wxyz(Rotation.from_rotvec(aa.reshape(-1, 3)).as_quat()).reshape(*shape, 4)
+
+
+def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
+    """(..., 4) wxyz -> (..., 3) rotation vector (angle in [0, π])."""
+    q = np.asarray(q, dtype=np.float64)
+    shape = q.shape[:-1]
+    return Rotation.from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_rotvec().reshape(*shape, 3)
+
+
+def rpy_to_mat(rpy: np.ndarray) -> np.ndarray:
+    """Wrist-joint angles (..., 3) -> R = Rx(roll) @ Ry(pitch) @ Rz(yaw) (chained joints x, y, z)."""
+    rpy = np.asarray(rpy, dtype=np.float64)
+    shape = rpy.shape[:-1]
+    return Rotation.from_euler("XYZ", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
+
+
+def mat_to_rpy(m: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`rpy_to_mat` (intrinsic X-Y-Z angles)."""
+    m = np.asarray(m, dtype=np.float64)
+    shape = m.shape[:-2]
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_euler("XYZ").reshape(*shape, 3)
+
+
+def urdf_rpy_to_mat(rpy: np.ndarray) -> np.ndarray:
+    """URDF ``<origin rpy>`` (fixed-axis roll, pitch, yaw) -> R = Rz(yaw) @ Ry(pitch) @ Rx(roll)."""
+    rpy = np.asarray(rpy, dtype=np.float64)
+    shape = rpy.shape[:-1]
+    return Rotation.from_euler("xyz", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
+
+
+def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle between orientations a and b: 2·asin(‖vec(a ⊗ b⁻¹)‖), in [0, π]."""
+    d = quat_mul(a, quat_conj(b))
+    return 2.0 * np.arcsin(np.clip(np.linalg.norm(d[..., 1:], axis=-1), 0.0, 1.0))
+
+
+def transform_points(pos: np.ndarray, quat: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply pose (pos (..., 3), quat (..., 4)) to points (..., K, 3)."""
+    r = quat_to_mat(quat)
+    return np.einsum("...ij,...kj->...ki", r, points) + np.asarray(pos)[..., None, :]
+
+
+def invert_transform_points(pos: np.ndarray, quat: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Express world points (..., K, 3) in the frame with pose (pos, quat)."""
+    r = quat_to_mat(quat)
+    return np.einsum("...ji,...kj->...ki", r, np.asarray(points) - np.asarray(pos)[..., None, :])
