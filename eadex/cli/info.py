@@ -25,7 +25,17 @@ def collect() -> dict[str, Any]:
         "eadex": eadex.__version__,
         "versions": {
             m: _version(m)
-            for m in ("numpy", "torch", "mujoco", "pybullet", "sapien", "rsl_rl", "trimesh", "coacd", "mediapipe")
+            for m in (
+                "numpy",
+                "torch",
+                "mujoco",
+                "pybullet",
+                "sapien",
+                "rsl_rl",
+                "trimesh",
+                "coacd",
+                "mediapipe",
+            )
         },
         "backends": {"known": list(backends.names()), "available": list(backends.available())},
         "hands": list(hands.names()),
@@ -44,7 +54,9 @@ def _run(args: argparse.Namespace) -> int:
     print(f"EaDex {info['eadex']}")
     for k, v in info["versions"].items():
         print(f"  {k:10s} {v or 'not installed'}")
-    print(f"backends:  {', '.join(info['backends']['available'])} (known: {', '.join(info['backends']['known'])})")
+    print(
+        f"backends:  {', '.join(info['backends']['available'])} (known: {', '.join(info['backends']['known'])})"
+    )
     print(f"hands:     {', '.join(info['hands'])}")
     print(f"objects:   {', '.join(info['objects'])}")
     print(f"assets:    {info['assets']}")

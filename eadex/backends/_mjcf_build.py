@@ -1,0 +1,290 @@
+"""Build one ``mujoco.MjModel`` for a :class:`~eadex.scene.SceneSpec` with ``mujoco.MjSpec``.
+
+Choices (documented so the other backends can match them):
+
+* URDFs are parsed by MuJoCo's own importer with ``fusestatic="false"`` (fixed-joint links such as
+  fingertips stay bodies), ``discardvisual="true"``, ``strippath="false"``; mesh paths resolve
+  against the URDF's folder. Every ``<collision>`` becomes its own geom, so each coacd piece is
+  its own convex geom.
+* Hands are attached under the world with prefixes ``left/`` / ``right/``; their root ``base``
+  has no joint, i.e. it is welded to the world at the origin. The object gets prefix ``object/``
+  and a free joint ``object/root`` on ``object/bottom``; its hinge keeps the URDF's
+  ``<dynamics>`` (no actuator).
+* Position actuator per actuated joint: ``kp``/``kv`` from the config (``gainprm[0] = kp``,
+  ``biasprm = [0, -kp, -kv]``), force limit = ``forcerange``; the URDF ``effort`` joint
+  limit is dropped so the config's force limit is the only one. Control is unclamped.
+* Integrator ``implicitfast``: the actuator damping ``kv`` is integrated implicitly, which keeps
+  the stiff finger PD loops (kp ≈ 20-30 N·m/rad on ~1e-5 kg·m² links) stable at 1/120 s.
+* Mimic joints: joint equality ``q_mimic = offset + multiplier * q_source`` from the config
+  (the importer's own mimic equalities are dropped and rebuilt from the config table).
+* Self collision: explicit ``<exclude>`` body pairs: links of one collision group, every finger
+  group vs the palm group, and (without ``spec.hand_self_collision``) every pair of one hand.
+  Parent/child pairs are filtered by MuJoCo as usual. Hands always collide with each other.
+* Gravity compensation ``body.gravcomp = spec.gravity_compensation`` on every hand body.
+* Friction: hands and object sliding 1.0 (torsional 0.005, rolling 1e-4, MuJoCo defaults);
+  platform ``spec.platform.friction``; MuJoCo combines a pair with the max.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from eadex.hands.config import HandConfig
+from eadex.math3d import quat_normalize
+from eadex.scene import SceneSpec, default_wrist_pose
+
+HAND_FRICTION = (1.0, 0.005, 0.0001)
+OBJECT_FRICTION = (1.0, 0.005, 0.0001)
+#: columns of the contact report, by geom kind
+COL_BOTTOM, COL_TOP, COL_PLATFORM, COL_HAND = 0, 1, 2, 3
+
+
+@dataclass
+class BuiltScene:
+    """The compiled model plus every index map the backend needs."""
+
+    model: mujoco.MjModel
+    hand_joint_names: tuple[str, ...]
+    actuated_joint_names: tuple[str, ...]
+    hand_link_names: tuple[str, ...]
+    hand_qpos_adr: np.ndarray  # (J,) qpos address of each hand joint (state order)
+    hand_dof_adr: np.ndarray  # (J,) dof address
+    actuator_ids: np.ndarray  # (A,) actuator id of each actuated joint (target order)
+    actuated_limits: np.ndarray  # (A, 2)
+    free_qpos_adr: int
+    free_dof_adr: int
+    hinge_qpos_adr: int
+    hinge_dof_adr: int
+    body_ids: dict[str, int]  # every qualified hand link + object/bottom, object/top
+    geom_row: np.ndarray  # (ngeom,) contact-report row of the geom's body, -1 if none
+    geom_col: np.ndarray  # (ngeom,) contact-report column when this geom is the target, -1 if none
+    qpos_init: np.ndarray  # (nq,)
+    ctrl_init: np.ndarray  # (nu,)
+    mimic: list[tuple[int, int, float, float]] = field(
+        default_factory=list
+    )  # (state idx, src idx, mult, off)
+
+
+_COMPILER_TAG = (
+    '<mujoco><compiler fusestatic="false" discardvisual="true" strippath="false" '
+    'balanceinertia="true" meshdir="{meshdir}"/></mujoco>'
+)
+
+
+def load_urdf_spec(path: Path) -> mujoco.MjSpec:
+    """Parse a URDF with MuJoCo's importer, keeping fixed-joint links and resolving meshes next to it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"URDF not found: {path}")
+    text = path.read_text()
+    m = re.search(r"<robot\b[^>]*>", text)
+    if m is None:
+        raise ValueError(f"{path}: no <robot> element; not a URDF")
+    tag = _COMPILER_TAG.format(meshdir=str(path.resolve().parent))
+    text = text[: m.end()] + tag + text[m.end() :]
+    try:
+        return mujoco.MjSpec.from_string(text)
+    except Exception as e:  # mujoco raises ValueError with the parser message
+        raise ValueError(f"MuJoCo could not load URDF {path}: {e}") from e
+
+
+def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.ndarray) -> np.ndarray:
+    """Initial actuated-joint values of hand ``i`` (given, or default wrist + zero fingers clipped)."""
+    if spec.hand_qpos is not None:
+        return np.asarray(spec.hand_qpos[i], dtype=np.float64)
+    q = np.zeros(len(hand.actuated_joints))
+    q[:6] = default_wrist_pose(hand.side)
+    return np.clip(q, limits[:, 0], limits[:, 1])
+
+
+def _geom_bodies(s: mujoco.MjSpec, prefix: str) -> list[str]:
+    """Names of the bodies under ``prefix`` that carry at least one geom, in spec order."""
+    return [b.name for b in s.bodies if b.name.startswith(prefix) and len(b.geoms) > 0]
+
+
+def _add_exclusions(root: mujoco.MjSpec, spec: SceneSpec, hand: HandConfig, links: list[str]) -> None:
+    """Exclude same-group, finger-vs-palm (and, without self collision, all) pairs of one hand."""
+    pre = f"{hand.side}/"
+    group = {name: hand.collision_groups.get(name[len(pre) :], name) for name in links}
+    palm = hand.collision_groups.get(hand.palm_link, "palm")
+    for i, a in enumerate(links):
+        for b in links[i + 1 :]:
+            ga, gb = group[a], group[b]
+            if (not spec.hand_self_collision) or ga == gb or ga == palm or gb == palm:
+                root.add_exclude(bodyname1=a, bodyname2=b)
+
+
+def build_scene(spec: SceneSpec) -> BuiltScene:
+    """Compile the scene of ``spec`` into one MjModel and collect the index maps."""
+    root = mujoco.MjSpec()
+    root.modelname = "eadex_scene"
+    root.compiler.fusestatic = False
+    root.option.timestep = spec.timestep
+    root.option.gravity = np.asarray(spec.gravity, dtype=np.float64)
+    root.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    wb = root.worldbody
+    wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=HAND_FRICTION)
+    p = spec.platform
+    wb.add_geom(
+        name="platform",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[p.size[0] / 2, p.size[1] / 2, p.size[2] / 2],
+        pos=[p.center_xy[0], p.center_xy[1], p.size[2] / 2],
+        friction=[p.friction, 0.005, 0.0001],
+    )
+
+    for hand in spec.hands:
+        hs = load_urdf_spec(hand.urdf)
+        for e in list(hs.equalities):
+            hs.delete(e)
+        for j in hs.joints:
+            j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        names = {j.name for j in hs.joints}
+        missing = [j for j in hand.all_joints if j not in names]
+        if missing:
+            raise ValueError(
+                f"{hand.urdf}: joints {missing} of the {hand.name} config not in URDF; has {sorted(names)}"
+            )
+        for g in hs.geoms:
+            g.friction = HAND_FRICTION
+        root.attach(hs, prefix=f"{hand.side}/", frame=wb.add_frame())
+
+    os_ = load_urdf_spec(spec.object.urdf)
+    for g in os_.geoms:
+        g.friction = OBJECT_FRICTION
+    onames = {b.name for b in os_.bodies}
+    if not {"bottom", "top"} <= onames:
+        raise ValueError(
+            f"{spec.object.urdf}: links 'bottom' and 'top' expected, got {sorted(onames - {'world'})}"
+        )
+    os_.body("bottom").add_freejoint(name="root")
+    root.attach(os_, prefix="object/", frame=wb.add_frame())
+
+    hand_links: list[str] = []
+    for hand in spec.hands:
+        pre = f"{hand.side}/"
+        for b in root.bodies:
+            if b.name.startswith(pre):
+                b.gravcomp = spec.gravity_compensation
+        links = _geom_bodies(root, pre)
+        hand_links += links
+        _add_exclusions(root, spec, hand, links)
+        for jn in hand.actuated_joints:
+            gains = hand.gains_of(jn)
+            a = root.add_actuator(name=pre + jn, target=pre + jn, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            a.set_to_position(kp=gains.kp, kv=gains.kv)
+            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.forcerange = [-gains.force_limit, gains.force_limit]
+            a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        for mm in hand.mimic:
+            e = root.add_equality(name=f"{pre}mimic/{mm.joint}", type=mujoco.mjtEq.mjEQ_JOINT)
+            e.name1, e.name2 = pre + mm.joint, pre + mm.source
+            e.objtype = mujoco.mjtObj.mjOBJ_JOINT
+            data = np.zeros(len(e.data))
+            data[:2] = (mm.offset, mm.multiplier)
+            e.data = data
+
+    try:
+        model = root.compile()
+    except Exception as e:
+        raise ValueError(f"MuJoCo could not compile the scene: {e}") from e
+    return _index(spec, model, tuple(hand_links))
+
+
+def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) -> BuiltScene:
+    """Collect addresses, limits, initial state and geom -> contact row/column maps."""
+    jn: list[str] = []
+    act: list[str] = []
+    for hand in spec.hands:
+        jn += [hand.qualify(j) for j in hand.all_joints]
+        act += [hand.qualify(j) for j in hand.actuated_joints]
+    jid = [model.joint(n).id for n in jn]
+    qadr = np.array([model.jnt_qposadr[i] for i in jid], dtype=np.int64)
+    dadr = np.array([model.jnt_dofadr[i] for i in jid], dtype=np.int64)
+    aid = np.array([model.actuator(n).id for n in act], dtype=np.int64)
+    ajid = [model.joint(n).id for n in act]
+    limits = np.array(
+        [model.jnt_range[i] if model.jnt_limited[i] else (-np.inf, np.inf) for i in ajid], dtype=np.float64
+    )
+    free = model.joint("object/root").id
+    hinge = model.joint(f"object/{spec.object.joint}").id
+
+    bodies = {n: model.body(n).id for n in hand_links}
+    for hand in spec.hands:
+        for i in range(model.nbody):
+            name = model.body(i).name
+            if name.startswith(f"{hand.side}/"):
+                bodies[name] = i
+    bodies["object/bottom"] = model.body("object/bottom").id
+    bodies["object/top"] = model.body("object/top").id
+
+    rows = {model.body(n).id: k for k, n in enumerate(hand_links)}
+    rows[bodies["object/bottom"]] = len(hand_links)
+    rows[bodies["object/top"]] = len(hand_links) + 1
+    hand_bodies = {bodies[n] for n in bodies if not n.startswith("object/")}
+    geom_row = np.full(model.ngeom, -1, dtype=np.int64)
+    geom_col = np.full(model.ngeom, -1, dtype=np.int64)
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        geom_row[g] = rows.get(b, -1)
+        if b == bodies["object/bottom"]:
+            geom_col[g] = COL_BOTTOM
+        elif b == bodies["object/top"]:
+            geom_col[g] = COL_TOP
+        elif b in hand_bodies:
+            geom_col[g] = COL_HAND
+    geom_col[model.geom("platform").id] = COL_PLATFORM
+
+    qpos = model.qpos0.copy()
+    ctrl = np.zeros(model.nu)
+    mimic: list[tuple[int, int, float, float]] = []
+    off = 0
+    for i, hand in enumerate(spec.hands):
+        lim = limits[off : off + len(hand.actuated_joints)]
+        q = _hand_initial_qpos(spec, hand, i, lim)
+        allj = hand.all_joints
+        qall = dict(zip(hand.actuated_joints, q))
+        for m in hand.mimic:
+            qall[m.joint] = m.multiplier * qall[m.source] + m.offset
+            mimic.append(
+                (off_state(jn, hand, m.joint), off_state(jn, hand, m.source), m.multiplier, m.offset)
+            )
+        for j in allj:
+            qpos[model.jnt_qposadr[model.joint(hand.qualify(j)).id]] = qall[j]
+        ctrl[aid[off : off + len(q)]] = q
+        off += len(hand.actuated_joints)
+    fq = model.jnt_qposadr[free]
+    qpos[fq : fq + 3] = spec.initial_object_pos
+    qpos[fq + 3 : fq + 7] = quat_normalize(np.asarray(spec.object_quat, dtype=np.float64))
+    qpos[model.jnt_qposadr[hinge]] = spec.object_angle
+
+    return BuiltScene(
+        model=model,
+        hand_joint_names=tuple(jn),
+        actuated_joint_names=tuple(act),
+        hand_link_names=hand_links,
+        hand_qpos_adr=qadr,
+        hand_dof_adr=dadr,
+        actuator_ids=aid,
+        actuated_limits=limits,
+        free_qpos_adr=int(fq),
+        free_dof_adr=int(model.jnt_dofadr[free]),
+        hinge_qpos_adr=int(model.jnt_qposadr[hinge]),
+        hinge_dof_adr=int(model.jnt_dofadr[hinge]),
+        body_ids=bodies,
+        geom_row=geom_row,
+        geom_col=geom_col,
+        qpos_init=qpos,
+        ctrl_init=ctrl,
+        mimic=mimic,
+    )
+
+
+def off_state(names: list[str], hand: HandConfig, joint: str) -> int:
+    """Index of ``hand``'s ``joint`` in the qualified state joint list ``names``."""
+    return names.index(hand.qualify(joint))

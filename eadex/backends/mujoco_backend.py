@@ -1,0 +1,260 @@
+"""MuJoCo implementation of :class:`~eadex.backends.base.SimBackend`: one MjModel, one MjData per env.
+
+``step()`` runs ``spec.substeps`` ``mj_step`` per env, env chunks in a thread pool (``mj_step``
+releases the GIL). Free-joint angular velocity is body-local in MuJoCo and world frame in the
+protocol; it is converted both ways (an unchanged value round-trips bit-exactly through a
+per-env cache). ``set_state`` resets each written env's MjData first (warm start, time, garbage
+of a diverged env) and keeps its PD targets, so a trajectory depends only on state and actions.
+
+Divergence (``step`` mask): MuJoCo's own bad-qpos/qvel/qacc warnings during the step (MuJoCo
+then resets that env's data itself), any non-finite value, or ``|qvel| > MAX_QVEL``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import numpy as np
+
+from eadex.backends._mjcf_build import COL_HAND, BuiltScene, build_scene
+from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
+from eadex.math3d import quat_to_mat
+from eadex.scene import SceneSpec
+
+#: |qvel| (rad/s or m/s) above which an env counts as exploded
+MAX_QVEL = 1.0e3
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+class MujocoBackend:
+    """Batched MuJoCo scene for one :class:`SceneSpec` (see module docstring)."""
+
+    def __init__(self, spec: SceneSpec, num_envs: int = 1, num_threads: int | None = None) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.spec = spec
+        self.num_envs = int(num_envs)
+        self._b: BuiltScene = build_scene(spec)
+        self.model: mujoco.MjModel = self._b.model
+        self.hand_joint_names = self._b.hand_joint_names
+        self.actuated_joint_names = self._b.actuated_joint_names
+        self.actuated_limits = self._b.actuated_limits.copy()
+        self.hand_link_names = self._b.hand_link_names
+        self._datas: list[mujoco.MjData] = []
+        for _ in range(self.num_envs):
+            d = mujoco.MjData(self.model)
+            d.qpos[:] = self._b.qpos_init
+            d.ctrl[:] = self._b.ctrl_init
+            mujoco.mj_forward(self.model, d)
+            self._datas.append(d)
+        self._angvel_cache: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * self.num_envs
+        nthreads = num_threads if num_threads is not None else min(os.cpu_count() or 1, self.num_envs)
+        self._nthreads = max(1, min(nthreads, self.num_envs))
+        self._pool = ThreadPoolExecutor(self._nthreads) if self._nthreads > 1 else None
+        bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
+        self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
+        self._rng = np.random.default_rng(spec.seed)
+        self._closed = False
+
+    # ------------------------------------------------------------------ helpers
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("MujocoBackend is closed")
+
+    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
+        if env_ids is None:
+            return np.arange(self.num_envs)
+        ids = np.asarray(env_ids).reshape(-1)
+        if ids.dtype == bool:
+            if ids.shape != (self.num_envs,):
+                raise ValueError(f"env_ids mask: expected shape ({self.num_envs},), got {ids.shape}")
+            return np.nonzero(ids)[0]
+        if not np.issubdtype(ids.dtype, np.integer):
+            raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
+        if ids.size and (ids.min() < 0 or ids.max() >= self.num_envs):
+            raise IndexError(f"env_ids out of range [0, {self.num_envs}): {ids}")
+        return ids
+
+    @staticmethod
+    def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+        return a
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> SimState:
+        """Current state of every env (copies; object angular velocity in the world frame)."""
+        self._check_open()
+        b = self._b
+        n = self.num_envs
+        qp = np.stack([d.qpos for d in self._datas])
+        qv = np.stack([d.qvel for d in self._datas])
+        fq, fd = b.free_qpos_adr, b.free_dof_adr
+        quat = qp[:, fq + 3 : fq + 7].copy()
+        local = qv[:, fd + 3 : fd + 6]
+        angvel = np.einsum("nij,nj->ni", quat_to_mat(quat), local)
+        for i in range(n):
+            c = self._angvel_cache[i]
+            if c is not None and np.array_equal(c[0], local[i]) and np.array_equal(c[1], quat[i]):
+                angvel[i] = c[2]
+        return SimState(
+            hand_qpos=qp[:, b.hand_qpos_adr],
+            hand_qvel=qv[:, b.hand_dof_adr],
+            object_pos=qp[:, fq : fq + 3].copy(),
+            object_quat=quat,
+            object_linvel=qv[:, fd : fd + 3].copy(),
+            object_angvel=angvel,
+            object_angle=qp[:, b.hinge_qpos_adr].copy(),
+            object_angle_vel=qv[:, b.hinge_dof_adr].copy(),
+        )
+
+    def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
+        """Write ``state`` into ``env_ids`` (all by default), reset solver history, run ``mj_forward``."""
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        k, j = len(ids), len(self.hand_joint_names)
+        hq = self._check_shape("state.hand_qpos", state.hand_qpos, (k, j))
+        hv = self._check_shape("state.hand_qvel", state.hand_qvel, (k, j))
+        pos = self._check_shape("state.object_pos", state.object_pos, (k, 3))
+        quat = self._check_shape("state.object_quat", state.object_quat, (k, 4))
+        lv = self._check_shape("state.object_linvel", state.object_linvel, (k, 3))
+        av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
+        ang = self._check_shape("state.object_angle", state.object_angle, (k,))
+        angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
+        local = np.einsum("nji,nj->ni", quat_to_mat(quat), av) if k else np.zeros((0, 3))
+        b = self._b
+        fq, fd = b.free_qpos_adr, b.free_dof_adr
+        for r, i in enumerate(ids):
+            d = self._datas[i]
+            ctrl = d.ctrl.copy()
+            mujoco.mj_resetData(self.model, d)
+            d.qpos[:] = b.qpos_init
+            d.qpos[b.hand_qpos_adr] = hq[r]
+            d.qvel[b.hand_dof_adr] = hv[r]
+            d.qpos[fq : fq + 3] = pos[r]
+            d.qpos[fq + 3 : fq + 7] = quat[r]
+            d.qvel[fd : fd + 3] = lv[r]
+            d.qvel[fd + 3 : fd + 6] = local[r]
+            d.qpos[b.hinge_qpos_adr] = ang[r]
+            d.qvel[b.hinge_dof_adr] = angv[r]
+            d.ctrl[:] = ctrl if np.all(np.isfinite(ctrl)) else b.ctrl_init
+            mujoco.mj_forward(self.model, d)
+            self._angvel_cache[i] = (
+                np.array(d.qvel[fd + 3 : fd + 6]),
+                np.array(d.qpos[fq + 3 : fq + 7]),
+                av[r].copy(),
+            )
+
+    def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints follow by equality."""
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        t = self._check_shape("targets", targets, (len(ids), len(self.actuated_joint_names)))
+        aid = self._b.actuator_ids
+        for r, i in enumerate(ids):
+            self._datas[i].ctrl[aid] = t[r]
+
+    # ------------------------------------------------------------------ stepping
+    def _step_range(self, envs: range) -> None:
+        m, n = self.model, self.spec.substeps
+        for i in envs:
+            d = self._datas[i]
+            for _ in range(n):
+                mujoco.mj_step(m, d)
+
+    def step(self) -> np.ndarray:
+        """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
+        self._check_open()
+        before = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
+        if self._pool is None:
+            self._step_range(range(self.num_envs))
+        else:
+            list(self._pool.map(self._step_range, self._chunks))
+        after = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
+        bad = np.any(after != before, axis=1)
+        for i, d in enumerate(self._datas):
+            if not bad[i]:
+                qv = d.qvel
+                bad[i] = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(qv)) and np.abs(qv).max() <= MAX_QVEL)
+        return bad
+
+    # ------------------------------------------------------------------ queries
+    def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
+        self._check_open()
+        bid = []
+        for nm in names:
+            if nm not in self._b.body_ids:
+                raise KeyError(f"unknown link {nm!r}; known links: {sorted(self._b.body_ids)}")
+            bid.append(self._b.body_ids[nm])
+        ids = np.asarray(bid, dtype=np.int64)
+        pos = np.stack([d.xpos[ids] for d in self._datas])
+        quat = np.stack([d.xquat[ids] for d in self._datas])
+        return pos, quat
+
+    def contacts(self) -> ContactReport:
+        """Summed normal contact forces per (env, row body, target) in the world frame, see ContactReport."""
+        self._check_open()
+        nb, nt = len(self.hand_link_names) + 2, len(CONTACT_TARGETS)
+        force = np.zeros((self.num_envs, nb, nt, 3))
+        wpos = np.zeros((self.num_envs, nb, nt, 3))
+        wsum = np.zeros((self.num_envs, nb, nt))
+        row, col = self._b.geom_row, self._b.geom_col
+        f6 = np.zeros(6)
+        for e, d in enumerate(self._datas):
+            for c in range(d.ncon):
+                con = d.contact[c]
+                if con.efc_address < 0:
+                    continue
+                g1, g2 = int(con.geom[0]), int(con.geom[1])
+                pairs = []
+                # force on geom2 is +fn * normal (normal points geom1 -> geom2); geom1 gets the opposite
+                if row[g2] >= 0 and col[g1] >= 0 and not (col[g1] == COL_HAND and col[g2] == COL_HAND and False):
+                    pairs.append((row[g2], col[g1], 1.0))
+                if row[g1] >= 0 and col[g2] >= 0:
+                    pairs.append((row[g1], col[g2], -1.0))
+                if not pairs:
+                    continue
+                mujoco.mj_contactForce(self.model, d, c, f6)
+                fn = f6[0]
+                normal = con.frame[:3]
+                for r, t, sgn in pairs:
+                    force[e, r, t] += sgn * fn * normal
+                    wpos[e, r, t] += abs(fn) * con.pos
+                    wsum[e, r, t] += abs(fn)
+        has = wsum > 0
+        wpos[has] /= wsum[has][:, None]
+        return ContactReport(
+            bodies=tuple(self.hand_link_names) + ("object/bottom", "object/top"),
+            targets=CONTACT_TARGETS,
+            force=force,
+            position=wpos,
+        )
+
+    # ------------------------------------------------------------------ lifecycle
+    def seed(self, seed: int) -> None:
+        """Reseed the backend's generator (MuJoCo physics itself uses no randomness)."""
+        self._check_open()
+        self._rng = np.random.default_rng(seed)
+
+    def close(self) -> None:
+        """Shut the thread pool down and drop the MjData; further calls raise RuntimeError."""
+        if self._closed:
+            return
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+        self._datas = []
+        self._closed = True
+
+    def __del__(self) -> None:
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)

@@ -1,0 +1,445 @@
+"""``EaDexEnv``: the batched bimanual task on any backend, with torch tensors at its boundary.
+
+The environment knows the backend only through the :class:`~eadex.backends.SimBackend`
+protocol and computes rewards with the pure functions of :mod:`eadex.rewards` from arrays
+(state, contacts, demo frame). Vectorised API (``num_envs`` environments, auto-reset)::
+
+    env = EaDexEnv(backend="mujoco", hand="allegro", object="box", num_envs=16)
+    obs = env.reset()                                   # (N, obs_dim) float32
+    obs, reward, terminated, truncated, info = env.step(actions)   # actions (N, action_dim)
+
+``info["final"]`` holds, for environments that finished this step, their episode statistics
+(``success``, ``final_angle``, ``length``); ``info["reward_terms"]`` every reward term (N,).
+:class:`EaDexGymEnv` offers the single-environment Gymnasium-style interface.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from eadex import backends
+from eadex.backends.base import SimBackend, SimState
+from eadex.demo.retargeted import RetargetedDemo
+from eadex.rewards import terms as R
+from eadex.scene import SceneSpec, make_scene
+from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo, rpy_quat
+
+Mode = Literal["train", "replay"]
+
+
+def load_default_demo(hand: str, obj: str) -> RetargetedDemo:
+    """The built-in demonstration for (hand, object), built and cached on first use."""
+    from eadex.demo import builtin
+
+    return builtin.load(hand, obj)
+
+
+@dataclass
+class EpisodeStats:
+    """Per-env running episode statistics (numpy arrays of shape (N,))."""
+
+    length: np.ndarray
+    on_platform: np.ndarray
+    start_frame: np.ndarray
+    ret: np.ndarray
+
+
+class EaDexEnv:
+    """Bimanual articulated-object manipulation following a retargeted demonstration.
+
+    Args:
+        backend: simulator name (``"mujoco"``, ``"pybullet"``, ``"sapien"``).
+        hand: robot hand family. object: articulated object name.
+        demo: a :class:`RetargetedDemo` for this hand, or None for the built-in demo.
+        num_envs: batch size. seed: seeds the backend and the env's own generator.
+        config: :class:`~eadex.task.TaskConfig`. mode: ``"train"`` (actions drive the hands) or
+            ``"replay"`` (actions are ignored; the hands follow the reference open-loop).
+    """
+
+    def __init__(
+        self,
+        backend: str = "mujoco",
+        hand: str = "allegro",
+        object: str = "box",
+        demo: RetargetedDemo | None = None,
+        num_envs: int = 1,
+        seed: int = 0,
+        config: TaskConfig | None = None,
+        mode: Mode = "train",
+    ) -> None:
+        if mode not in ("train", "replay"):
+            raise ValueError(f"mode must be 'train' or 'replay', got {mode!r}")
+        self.cfg = config or TaskConfig()
+        self.backend_name, self.hand, self.object_name, self.mode = backend, hand, object, mode
+        self.num_envs = int(num_envs)
+        self.spec: SceneSpec = make_scene(
+            hand, object, timestep=self.cfg.timestep, substeps=self.cfg.substeps, seed=seed
+        )
+        self.sim: SimBackend = backends.make(backend, self.spec, num_envs)
+        self.rng = np.random.default_rng(seed)
+        self.sim.seed(seed)
+
+        demo = demo if demo is not None else load_default_demo(hand, object)
+        self._check_demo(demo)
+        demo = resample_demo(demo, self.spec.control_dt)
+        wrist_cols = np.array(
+            [
+                [self.sim.actuated_joint_names.index(h.qualify(j)) for j in h.wrist_joints[:3]]
+                for h in self.spec.hands
+            ]
+        )
+        if self.cfg.align_demo_to_platform:
+            demo = align_demo(demo, self.spec.platform, self.spec.object.rest_height, wrist_cols)
+        self.demo = demo
+        self.max_episode_steps = int(self.cfg.max_episode_steps or (demo.num_frames - 1))
+        if self.max_episode_steps < 1:
+            raise ValueError(f"demo {demo.name!r} is too short: {demo.num_frames} frames at {demo.fps} Hz")
+
+        self.action_map = ActionMap.build(self.sim.actuated_joint_names, self.sim.actuated_limits, self.cfg)
+        self.action_dim = len(self.sim.actuated_joint_names)
+        self._act_idx = np.array([self.sim.hand_joint_names.index(n) for n in self.sim.actuated_joint_names])
+        self._mimic_src = self._mimic_table()
+        self._wrist_cols = wrist_cols  # (S, 3) position columns; rotation columns follow them
+        self._joint_range = torch.as_tensor(np.maximum(self.action_map.upper - self.action_map.lower, 1e-3))
+        self._kp_links = tuple(h.qualify(link) for h in self.spec.hands for link in h.keypoint_links)
+        self._use_kp = demo.keypoints is not None and demo.keypoints.shape[1] == len(self._kp_links)
+        self._contact_rows: np.ndarray | None = None
+        if demo.contact_pos is not None and demo.contact_links:
+            report = self.sim.contacts()
+            missing = [n for n in demo.contact_links if n not in report.bodies]
+            if missing:
+                raise ValueError(f"demo {demo.name!r}: contact links {missing} are not hand collision links")
+            self._contact_rows = np.array([report.body_index(n) for n in demo.contact_links])
+            self._contact_cols = np.array([report.target_index(t) for t in ("object/bottom", "object/top")])
+
+        self.w_imi = self.cfg.rewards.w_imi
+        self.w_bc = self.cfg.rewards.w_bc
+        self.frame = np.zeros(self.num_envs, dtype=np.int64)
+        self.stats = EpisodeStats(
+            length=np.zeros(self.num_envs, dtype=np.int64),
+            on_platform=np.ones(self.num_envs, dtype=bool),
+            start_frame=np.zeros(self.num_envs, dtype=np.int64),
+            ret=np.zeros(self.num_envs),
+        )
+        self._last_targets = self.demo.qpos[np.zeros(self.num_envs, dtype=np.int64)]
+        self.obs_dim = int(self._observe(self.sim.get_state()).shape[1])
+
+    # ------------------------------------------------------------------ setup helpers
+    def _check_demo(self, demo: RetargetedDemo) -> None:
+        a = len(self.sim.actuated_joint_names)
+        if demo.hand != self.hand:
+            raise ValueError(
+                f"demo {demo.name!r} is retargeted to {demo.hand!r}, but the env's hand is {self.hand!r}"
+            )
+        if demo.qpos.shape[1] != a:
+            raise ValueError(
+                f"demo {demo.name!r}: qpos has {demo.qpos.shape[1]} columns, expected {a} "
+                f"(actuated joints {self.sim.actuated_joint_names[:3]}...)"
+            )
+
+    def _mimic_table(self) -> list[tuple[int, int, float, float]]:
+        """(state column of mimic, actuated column of source, multiplier, offset)."""
+        out = []
+        for h in self.spec.hands:
+            for m in h.mimic:
+                out.append(
+                    (
+                        self.sim.hand_joint_names.index(h.qualify(m.joint)),
+                        self.sim.actuated_joint_names.index(h.qualify(m.source)),
+                        m.multiplier,
+                        m.offset,
+                    )
+                )
+        return out
+
+    def set_demo_weights(self, w_imi: float, w_bc: float) -> None:
+        """Set the current imitation and BC reward weights (the annealer's output)."""
+        self.w_imi, self.w_bc = float(w_imi), float(w_bc)
+
+    # ------------------------------------------------------------------ state
+    def _demo_state(self, frames: np.ndarray) -> SimState:
+        """Simulator state with hands and object at demo ``frames`` (zero velocities)."""
+        n = len(frames)
+        q_act = self.demo.qpos[frames].copy()
+        if self.cfg.init_noise > 0:
+            noise = self.rng.normal(0.0, self.cfg.init_noise, q_act.shape) * ~self.action_map.is_wrist
+            q_act = np.clip(q_act + noise, self.action_map.lower, self.action_map.upper)
+        j = len(self.sim.hand_joint_names)
+        qpos = np.zeros((n, j))
+        qpos[:, self._act_idx] = q_act
+        for col, src, mult, off in self._mimic_src:
+            qpos[:, col] = mult * q_act[:, src] + off
+        return SimState(
+            hand_qpos=qpos,
+            hand_qvel=np.zeros((n, j)),
+            object_pos=self.demo.object_pos[frames].copy(),
+            object_quat=self.demo.object_quat[frames].copy(),
+            object_linvel=np.zeros((n, 3)),
+            object_angvel=np.zeros((n, 3)),
+            object_angle=self.demo.object_angle[frames].copy(),
+            object_angle_vel=np.zeros(n),
+        )
+
+    def _reset_envs(self, env_ids: np.ndarray) -> None:
+        if len(env_ids) == 0:
+            return
+        if self.cfg.random_start:
+            hi = max(1, self.max_episode_steps // 2)
+            frames = self.rng.integers(0, hi, size=len(env_ids))
+        else:
+            frames = np.zeros(len(env_ids), dtype=np.int64)
+        self.sim.set_state(self._demo_state(frames), env_ids)
+        self.sim.set_joint_targets(self._full_targets(env_ids, self.demo.qpos[frames]), None)
+        self.frame[env_ids] = frames
+        self.stats.start_frame[env_ids] = frames
+        self.stats.length[env_ids] = 0
+        self.stats.on_platform[env_ids] = True
+        self.stats.ret[env_ids] = 0.0
+        self._last_targets[env_ids] = self.demo.qpos[frames]
+
+    def _full_targets(self, env_ids: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """Targets for all envs with rows ``env_ids`` replaced by ``new``."""
+        t = np.array(self._last_targets, copy=True)
+        t[env_ids] = new
+        self._last_targets = t
+        return t
+
+    def reset(self, seed: int | None = None) -> torch.Tensor:
+        """Reset every environment; returns observations (N, obs_dim)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+            self.sim.seed(seed)
+        self._reset_envs(np.arange(self.num_envs))
+        return self._to_torch(self._observe(self.sim.get_state()))
+
+    # ------------------------------------------------------------------ step
+    def reference(self, offset: int = 0) -> np.ndarray:
+        """Reference actuated joint command (N, A) at frame + offset (clipped to the demo)."""
+        return self.demo.qpos[np.minimum(self.frame + offset, self.demo.num_frames - 1)]
+
+    def step(
+        self, actions: torch.Tensor | np.ndarray
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict[str, Any]]:
+        """Apply actions (N, action_dim) for one control step; auto-resets finished envs."""
+        a = actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else np.asarray(actions)
+        if a.shape != (self.num_envs, self.action_dim):
+            raise ValueError(
+                f"actions: expected shape {(self.num_envs, self.action_dim)}, got {tuple(a.shape)}"
+            )
+        a = np.nan_to_num(a.astype(np.float64), nan=0.0)
+        ref_next = self.reference(1)
+        if self.mode == "replay":
+            targets = ref_next.copy()
+            a = self.action_map.actions(targets, ref_next)
+        else:
+            targets = self.action_map.targets(a, ref_next)
+        self._last_targets = targets
+        self.sim.set_joint_targets(targets)
+        diverged = np.asarray(self.sim.step(), dtype=bool)
+        self.frame = np.minimum(self.frame + 1, self.demo.num_frames - 1)
+        self.stats.length += 1
+
+        state = self.sim.get_state()
+        bad = (
+            diverged
+            | ~np.all(np.isfinite(state.hand_qpos), axis=1)
+            | ~np.all(np.isfinite(state.object_pos), axis=1)
+        )
+        state = _sanitize(state)
+        reward, terms = self._reward(state, a, targets, ref_next)
+        reward = np.where(bad, 0.0, reward)
+        self.stats.ret += reward
+
+        on = self._on_platform(state)
+        self.stats.on_platform &= on
+        terminated = bad | ~on
+        truncated = ~terminated & (
+            (self.stats.length >= self.max_episode_steps) | (self.frame >= self.demo.num_frames - 1)
+        )
+        done = terminated | truncated
+        final: dict[str, np.ndarray] = {}
+        if done.any():
+            ids = np.nonzero(done)[0]
+            angle = state.object_angle[ids]
+            final = {
+                "env_ids": ids,
+                "success": (truncated[ids] & self.stats.on_platform[ids] & (angle > self.cfg.success_angle)),
+                "final_angle": angle,
+                "length": self.stats.length[ids].copy(),
+                "return": self.stats.ret[ids].copy(),
+                "diverged": bad[ids],
+            }
+            self._reset_envs(ids)
+            state = self.sim.get_state()
+        obs = self._observe(state)
+        info: dict[str, Any] = {
+            "reward_terms": {k: torch.as_tensor(v, dtype=torch.float32) for k, v in terms.items()},
+            "final": final,
+            "diverged": bad,
+        }
+        return (
+            self._to_torch(obs),
+            torch.as_tensor(reward, dtype=torch.float32),
+            torch.as_tensor(terminated),
+            torch.as_tensor(truncated),
+            info,
+        )
+
+    # ------------------------------------------------------------------ observation / reward
+    def _on_platform(self, state: SimState) -> np.ndarray:
+        p = self.spec.platform
+        over = p.contains_xy(state.object_pos[:, :2])
+        high = state.object_pos[:, 2] > p.top_z + self.spec.object.rest_height - self.cfg.platform_z_tol
+        return over & high
+
+    def _observe(self, state: SimState) -> np.ndarray:
+        q = state.hand_qpos[:, self._act_idx]
+        qd = state.hand_qvel[:, self._act_idx]
+        ref_next = self.reference(1)
+        f1 = np.minimum(self.frame + 1, self.demo.num_frames - 1)
+        p = self.spec.platform
+        origin = np.array([*p.center_xy, p.top_z])
+        obs = np.concatenate(
+            [
+                q,
+                0.1 * qd,
+                ref_next - q,
+                state.object_pos - origin,
+                state.object_quat,
+                state.object_angle[:, None],
+                0.5 * state.object_linvel,
+                0.2 * state.object_angvel,
+                0.2 * state.object_angle_vel[:, None],
+                self.demo.object_pos[f1] - state.object_pos,
+                (self.demo.object_angle[f1] - state.object_angle)[:, None],
+                (self.frame / max(1, self.demo.num_frames - 1))[:, None],
+            ],
+            axis=1,
+        )
+        return np.clip(obs, -self.cfg.obs_clip, self.cfg.obs_clip)
+
+    def _reward(
+        self, state: SimState, actions: np.ndarray, targets: np.ndarray, ref_cmd: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        rc = self.cfg.rewards
+        f = self.frame
+        t = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float64)  # noqa: E731
+        r_task = R.task_reward(
+            t(state.object_pos),
+            t(state.object_quat),
+            t(state.object_angle),
+            t(self.demo.object_pos[f]),
+            t(self.demo.object_quat[f]),
+            t(self.demo.object_angle[f]),
+            rc.beta_pos,
+            rc.beta_rot,
+            rc.beta_ang,
+        )
+        q = state.hand_qpos[:, self._act_idx]
+        ref_q = self.demo.qpos[f]
+        wp = np.stack([q[:, c] for c in self._wrist_cols], axis=1)  # (N, S, 3)
+        wr = np.stack([q[:, c + 3] for c in self._wrist_cols], axis=1)
+        rwp = np.stack([ref_q[:, c] for c in self._wrist_cols], axis=1)
+        rwr = np.stack([ref_q[:, c + 3] for c in self._wrist_cols], axis=1)
+        if self._use_kp and self.demo.keypoints is not None:
+            kp, _ = self.sim.link_poses(self._kp_links)
+            ref_kp = self.demo.keypoints[f]
+            kp_w, wr_w = rc.imi_kp_weight, rc.imi_wrist_weight
+        else:
+            kp = ref_kp = np.zeros((self.num_envs, 1, 3))
+            kp_w, wr_w = 0.0, 1.0
+        r_imi = R.imitation_reward(
+            t(wp),
+            t(rpy_quat(wr)),
+            t(kp),
+            t(rwp),
+            t(rpy_quat(rwr)),
+            t(ref_kp),
+            rc.imi_kp_coef,
+            rc.imi_wrist_rot_coef,
+            rc.imi_wrist_pos_coef,
+            kp_w,
+            wr_w,
+        )
+        r_bc = R.bc_reward(t(targets), t(ref_cmd), self._joint_range.double(), rc.bc_coef)
+        r_con = self._contact_reward(f)
+        r_act = R.action_penalty(t(actions))
+        terms = {"task": r_task, "imi": r_imi, "bc": r_bc, "con": r_con, "act": r_act}
+        total, _ = R.combine(terms, rc.weights(self.w_imi, self.w_bc))
+        return total.numpy(), {k: v.numpy() for k, v in terms.items()}
+
+    def _contact_reward(self, frames: np.ndarray) -> torch.Tensor:
+        if self._contact_rows is None or self.demo.contact_pos is None or self.demo.contact_part is None:
+            return torch.ones(self.num_envs, dtype=torch.float64)
+        rc = self.cfg.rewards
+        rep = self.sim.contacts()
+        ppos, pquat = self.sim.link_poses(("object/bottom", "object/top"))
+        ref_part = torch.as_tensor(self.demo.contact_part[frames], dtype=torch.long)
+        sim_pos, sim_has = R.contact_positions_in_part_frame(
+            torch.as_tensor(rep.force),
+            torch.as_tensor(rep.position),
+            self._contact_rows.tolist(),
+            self._contact_cols.tolist(),
+            torch.as_tensor(ppos),
+            torch.as_tensor(pquat),
+            ref_part,
+            rc.contact_min_force,
+        )
+        ref_pos = torch.as_tensor(self.demo.contact_pos[frames])
+        return R.contact_reward(
+            sim_pos, sim_has, ref_pos, ref_part >= 0, rc.contact_coef, rc.contact_miss_distance
+        )
+
+    @staticmethod
+    def _to_torch(x: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(x, dtype=torch.float32)
+
+    def close(self) -> None:
+        """Release the backend."""
+        self.sim.close()
+
+
+def _sanitize(state: SimState) -> SimState:
+    """Replace non-finite entries by zeros (a unit quaternion for orientation) so rewards stay finite."""
+    s = state.copy()
+    for name in (
+        "hand_qpos",
+        "hand_qvel",
+        "object_pos",
+        "object_linvel",
+        "object_angvel",
+        "object_angle",
+        "object_angle_vel",
+    ):
+        arr = getattr(s, name)
+        arr[~np.isfinite(arr)] = 0.0
+    badq = ~np.all(np.isfinite(s.object_quat), axis=1)
+    s.object_quat[badq] = np.array([1.0, 0.0, 0.0, 0.0])
+    return s
+
+
+class EaDexGymEnv:
+    """Gymnasium-style single environment: ``reset(seed) -> (obs, info)``,
+    ``step(action) -> (obs, reward, terminated, truncated, info)`` with numpy arrays."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs["num_envs"] = 1
+        self.env = EaDexEnv(**kwargs)
+        self.action_dim, self.obs_dim = self.env.action_dim, self.env.obs_dim
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset; returns (obs (obs_dim,), info)."""
+        return self.env.reset(seed)[0].numpy(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control step of one env (auto-reset on episode end; final stats in info)."""
+        obs, r, term, trunc, info = self.env.step(np.asarray(action, dtype=np.float64)[None])
+        return obs[0].numpy(), float(r[0]), bool(term[0]), bool(trunc[0]), info
+
+    def close(self) -> None:
+        """Release the backend."""
+        self.env.close()

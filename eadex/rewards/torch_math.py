@@ -1,0 +1,70 @@
+"""Batched torch quaternion and frame helpers (wxyz), the torch twin of :mod:`eadex.math3d`.
+
+Every function broadcasts over leading dimensions and keeps the dtype/device of its inputs.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def quat_mul(a: Tensor, b: Tensor) -> Tensor:
+    """Hamilton product a ⊗ b of (..., 4) wxyz quaternions."""
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack(
+        (
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ),
+        dim=-1,
+    )
+
+
+def quat_conj(q: Tensor) -> Tensor:
+    """Conjugate of (..., 4) wxyz quaternions (the inverse of a unit quaternion)."""
+    return torch.cat((q[..., :1], -q[..., 1:]), dim=-1)
+
+
+def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): q ⊗ v ⊗ q*."""
+    shape = torch.broadcast_shapes(q.shape[:-1], v.shape[:-1])
+    w = q[..., :1].expand(*shape, 1)
+    u = q[..., 1:].expand(*shape, 3)
+    v = v.expand(*shape, 3)
+    t = 2.0 * torch.linalg.cross(u, v, dim=-1)
+    return v + w * t + torch.linalg.cross(u, t, dim=-1)
+
+
+def quat_rotate_inverse(q: Tensor, v: Tensor) -> Tensor:
+    """Rotate vectors v (..., 3) by the inverse of unit quaternions q (..., 4)."""
+    return quat_rotate(quat_conj(q), v)
+
+
+def quat_angle(a: Tensor, b: Tensor) -> Tensor:
+    """Rotation angle (...,) between orientations a, b (..., 4): 2·asin(‖vec(a ⊗ b⁻¹)‖), in [0, π].
+
+    Inputs are normalised first; the asin argument is clamped to [0, 1] against round-off.
+    Sign-invariant: q and −q give the same angle.
+    """
+    a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True)
+    b = b / torch.linalg.vector_norm(b, dim=-1, keepdim=True)
+    d = quat_mul(a, quat_conj(b))
+    s = torch.linalg.vector_norm(d[..., 1:], dim=-1)
+    return 2.0 * torch.asin(torch.clamp(s, 0.0, 1.0))
+
+
+def world_to_frame(points: Tensor, frame_pos: Tensor, frame_quat: Tensor) -> Tensor:
+    """Express world points (..., 3) in frames with world pose (frame_pos (..., 3), frame_quat (..., 4)).
+
+    Leading dims broadcast; e.g. points (N, K, 3) with frames (N, 1, 3)/(N, 1, 4).
+    """
+    return quat_rotate_inverse(frame_quat, points - frame_pos)
+
+
+def frame_to_world(points: Tensor, frame_pos: Tensor, frame_quat: Tensor) -> Tensor:
+    """Inverse of :func:`world_to_frame`: frame-local points (..., 3) to world."""
+    return quat_rotate(frame_quat, points) + frame_pos

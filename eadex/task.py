@@ -1,0 +1,189 @@
+"""The bimanual articulated-object task: configuration, action mapping, demo alignment, success.
+
+Task (paper §4.1): both robot hands follow a retargeted human demonstration that opens the
+object's lid; the object's trajectory is the target.
+
+Randomizations: none by default (the demo's first frame); ``TaskConfig.random_start`` starts
+episodes at a random demo frame and ``init_noise`` perturbs the initial finger joints (seeded).
+
+Success: the object stays on the 0.2 × 0.2 × 0.1 m platform for the whole episode and its final
+articulation angle exceeds 45° (``success_angle``).
+
+Actions (``action_dim`` = all actuated joints of both hands, in [-1, 1]):
+  * wrist (6 per hand): a residual around the demo's reference, ``ref + a * scale`` with
+    ``wrist_pos_scale`` (m) for x, y, z and ``wrist_rot_scale`` (rad) for roll, pitch, yaw;
+  * fingers: absolute targets mapped linearly onto the joint limits, ``lo + (a + 1)/2 (hi − lo)``.
+  The same mapping runs backwards in :func:`actions_from_targets` (used for replay and BC).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from eadex.demo.retargeted import RetargetedDemo
+from eadex.math3d import quat_mul, quat_normalize
+from eadex.rewards.config import RewardConfig
+from eadex.scene import PlatformSpec
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Everything that defines one task instance besides hand, object and backend.
+
+    Attributes:
+        timestep / substeps: physics step (s) and physics steps per control step.
+        wrist_pos_scale / wrist_rot_scale: residual wrist action scales (m, rad).
+        max_episode_steps: episode length cap in control steps (None = the demo's length).
+        success_angle: articulation angle (rad) the lid must exceed at the end.
+        platform_z_tol: how far (m) the object's bottom may sink below the platform top before
+            it counts as off the platform (its xy must stay over the footprint).
+        random_start: start episodes at a random demo frame (first 50 %).
+        init_noise: std (rad) of Gaussian noise on the initial finger joints.
+        align_demo_to_platform: translate the whole demo so its first object position sits on
+            the platform (centred in xy, z from the object's rest height).
+        obs_clip: clip observations to ± this.
+        rewards: reward sensitivities and weights.
+    """
+
+    timestep: float = 1.0 / 120.0
+    substeps: int = 2
+    wrist_pos_scale: float = 0.04
+    wrist_rot_scale: float = 0.3
+    max_episode_steps: int | None = None
+    success_angle: float = math.radians(45.0)
+    platform_z_tol: float = 0.03
+    random_start: bool = False
+    init_noise: float = 0.0
+    align_demo_to_platform: bool = True
+    obs_clip: float = 10.0
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+
+    def with_(self, **changes: object) -> TaskConfig:
+        """A copy with some fields changed."""
+        return replace(self, **changes)  # type: ignore[arg-type]
+
+
+def default_config() -> TaskConfig:
+    """The default task configuration (DexMachina's control rate: 60 Hz, 2 substeps)."""
+    return TaskConfig()
+
+
+def _slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Row-wise spherical interpolation of wxyz quaternions."""
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    s = np.sin(theta)
+    small = s < 1e-6
+    w0 = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / np.where(small, 1.0, s))
+    w1 = np.where(small, t, np.sin(t * theta) / np.where(small, 1.0, s))
+    return quat_normalize(w0 * q0 + w1 * q1)
+
+
+def resample_demo(demo: RetargetedDemo, dt: float) -> RetargetedDemo:
+    """The demo at one frame per control step ``dt`` (linear / slerp; contacts nearest frame)."""
+    if abs(demo.fps * dt - 1.0) < 1e-9:
+        return demo
+    t_src = np.arange(demo.num_frames) / demo.fps
+    n = max(1, int(math.floor(t_src[-1] / dt + 1e-9)) + 1)
+    t_dst = np.arange(n) * dt
+    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, demo.num_frames - 1)
+    nxt = np.minimum(idx + 1, demo.num_frames - 1)
+    span = np.where(nxt > idx, t_src[nxt] - t_src[idx], 1.0)
+    w = np.clip((t_dst - t_src[idx]) / span, 0.0, 1.0)
+
+    def lerp(a: np.ndarray) -> np.ndarray:
+        ww = w.reshape(-1, *([1] * (a.ndim - 1)))
+        return (1 - ww) * a[idx] + ww * a[nxt]
+
+    nearest = np.where(w < 0.5, idx, nxt)
+    return replace(
+        demo,
+        fps=1.0 / dt,
+        qpos=lerp(demo.qpos),
+        object_pos=lerp(demo.object_pos),
+        object_quat=_slerp(demo.object_quat[idx], demo.object_quat[nxt], w[:, None]),
+        object_angle=lerp(demo.object_angle),
+        keypoints=None if demo.keypoints is None else lerp(demo.keypoints),
+        contact_pos=None if demo.contact_pos is None else demo.contact_pos[nearest],
+        contact_part=None if demo.contact_part is None else demo.contact_part[nearest],
+    )
+
+
+def align_demo(
+    demo: RetargetedDemo, platform: PlatformSpec, rest_height: float, wrist_index: np.ndarray
+) -> RetargetedDemo:
+    """Translate the demo so frame 0's object rests centred on the platform.
+
+    ``wrist_index`` (S, 3): columns of ``qpos`` holding each side's wrist x, y, z (world-frame
+    prismatic joints, so a translation adds to them directly).
+    """
+    target = np.array([*platform.center_xy, platform.top_z + rest_height])
+    offset = target - demo.object_pos[0]
+    qpos = demo.qpos.copy()
+    for cols in wrist_index:
+        qpos[:, cols] += offset
+    return replace(
+        demo,
+        qpos=qpos,
+        object_pos=demo.object_pos + offset,
+        keypoints=None if demo.keypoints is None else demo.keypoints + offset,
+        meta={**demo.meta, "aligned_offset": offset.tolist()},
+    )
+
+
+@dataclass(frozen=True)
+class ActionMap:
+    """Linear map between policy actions in [-1, 1] and PD joint targets (see module docstring)."""
+
+    is_wrist: np.ndarray  # (A,) bool
+    scale: np.ndarray  # (A,) wrist residual scale (0 for fingers)
+    lower: np.ndarray  # (A,)
+    upper: np.ndarray  # (A,)
+
+    @classmethod
+    def build(cls, joint_names: tuple[str, ...], limits: np.ndarray, cfg: TaskConfig) -> ActionMap:
+        """From the backend's actuated joint names (``side/joint``) and (A, 2) limits."""
+        short = [n.split("/", 1)[-1] for n in joint_names]
+        is_wrist = np.array([s.startswith("wrist_") for s in short])
+        scale = np.array(
+            [
+                cfg.wrist_pos_scale
+                if s in ("wrist_x", "wrist_y", "wrist_z")
+                else cfg.wrist_rot_scale
+                if w
+                else 0.0
+                for s, w in zip(short, is_wrist)
+            ]
+        )
+        return cls(is_wrist=is_wrist, scale=scale, lower=limits[:, 0].copy(), upper=limits[:, 1].copy())
+
+    def targets(self, actions: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """PD targets (N, A) from actions (N, A) and the reference command (N, A)."""
+        a = np.clip(actions, -1.0, 1.0)
+        fingers = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
+        wrist = ref + a * self.scale
+        return np.clip(np.where(self.is_wrist, wrist, fingers), self.lower, self.upper)
+
+    def actions(self, targets: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """The actions that produce ``targets`` (inverse of :meth:`targets`, clipped to [-1, 1])."""
+        span = np.maximum(self.upper - self.lower, 1e-9)
+        fingers = 2.0 * (targets - self.lower) / span - 1.0
+        wrist = (targets - ref) / np.where(self.scale > 0, self.scale, 1.0)
+        return np.clip(np.where(self.is_wrist, wrist, fingers), -1.0, 1.0)
+
+
+def rpy_quat(rpy: np.ndarray) -> np.ndarray:
+    """wxyz of the wrist joint chain Rx(roll) Ry(pitch) Rz(yaw) for (..., 3) angles."""
+    rpy = np.asarray(rpy, dtype=np.float64)
+    h = rpy / 2.0
+    c, s = np.cos(h), np.sin(h)
+    zeros = np.zeros_like(c[..., 0])
+    qx = np.stack([c[..., 0], s[..., 0], zeros, zeros], -1)
+    qy = np.stack([c[..., 1], zeros, s[..., 1], zeros], -1)
+    qz = np.stack([c[..., 2], zeros, zeros, s[..., 2]], -1)
+    return quat_mul(quat_mul(qx, qy), qz)

@@ -1,0 +1,362 @@
+"""PPO training (rsl-rl-lib) with contact-reward-triggered demonstration annealing.
+
+The loop is rsl-rl's ``OnPolicyRunner.learn`` unrolled so that, once per PPO iteration (epoch),
+the :class:`~eadex.rewards.annealing.DemoAnnealer` sees that epoch's mean contact reward and
+mean episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc. A run folder holds
+``config.json`` (everything needed to rebuild the run), ``metrics.jsonl`` (one line per epoch),
+TensorBoard events and atomic checkpoints (``checkpoints/latest.pt``); ``resume`` continues a
+run exactly where its last checkpoint left it.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import PPO
+
+from eadex.env import EaDexEnv
+from eadex.io import atomic_write_bytes, atomic_write_text
+from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer
+from eadex.rewards.config import RewardConfig
+from eadex.task import TaskConfig
+from eadex.vecenv import RslRlVecEnv
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO and network hyper-parameters (rsl-rl names)."""
+
+    num_steps_per_env: int = 32
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.0
+    learning_rate: float = 3e-4
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    hidden_dims: tuple[int, ...] = (256, 256, 128)
+    activation: str = "elu"
+    init_std: float = 0.5
+
+    def rsl_rl_cfg(self) -> dict[str, Any]:
+        """The train_cfg dict rsl-rl 5.x expects (actor / critic / algorithm / obs_groups)."""
+        model = {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(self.hidden_dims),
+            "activation": self.activation,
+            "obs_normalization": True,
+        }
+        return {
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": 10**9,
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "multi_gpu": None,
+            "actor": {
+                **model,
+                "distribution_cfg": {"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": self.init_std},
+            },
+            "critic": dict(model),
+            "algorithm": {
+                "class_name": "rsl_rl.algorithms:PPO",
+                "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches,
+                "clip_param": self.clip_param,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "value_loss_coef": self.value_loss_coef,
+                "entropy_coef": self.entropy_coef,
+                "learning_rate": self.learning_rate,
+                "max_grad_norm": self.max_grad_norm,
+                "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+            },
+        }
+
+
+def default_annealing(rewards: RewardConfig) -> AnnealingConfig:
+    """Annealing schedule scaled to CPU budgets (window 10, wait 20, cooldown 10 epochs)."""
+    return AnnealingConfig(
+        window=10,
+        e_wait=20,
+        cooldown=10,
+        tau_k=0.3,
+        t_stable=30.0,
+        gamma=0.9,
+        w_imi_init=rewards.w_imi,
+        w_bc_init=rewards.w_bc,
+        w_imi_min=0.05,
+        w_bc_min=0.05,
+    )
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run."""
+
+    hand: str = "allegro"
+    object: str = "box"
+    backend: str = "mujoco"
+    num_envs: int = 16
+    iterations: int = 100
+    seed: int = 0
+    task: TaskConfig = field(default_factory=TaskConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    annealing: AnnealingConfig | None = None
+    checkpoint_every: int = 10
+    demo_path: str | None = None
+    time_limit_s: float | None = None
+
+    def resolved_annealing(self) -> AnnealingConfig:
+        """The annealing config, defaulting to :func:`default_annealing`."""
+        return self.annealing or default_annealing(self.task.rewards)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Dataclasses/tuples/paths -> JSON types."""
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, dict):
+        return {k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def config_from_json(d: dict[str, Any]) -> TrainConfig:
+    """Inverse of ``to_jsonable(TrainConfig)``; unknown keys are errors naming the key."""
+
+    def build(cls: Any, data: dict[str, Any], where: str) -> Any:
+        names = {f.name: f for f in fields(cls)}
+        unknown = set(data) - set(names)
+        if unknown:
+            raise ValueError(f"{where}: unknown keys {sorted(unknown)}; expected a subset of {sorted(names)}")
+        kw = {}
+        for k, v in data.items():
+            if k == "rewards":
+                v = build(RewardConfig, v, f"{where}.rewards")
+            elif isinstance(v, list):
+                v = tuple(v)
+            kw[k] = v
+        return cls(**kw)
+
+    d = dict(d)
+    task = build(TaskConfig, d.pop("task", {}), "config.task")
+    ppo = build(PPOConfig, d.pop("ppo", {}), "config.ppo")
+    ann = d.pop("annealing", None)
+    annealing = build(AnnealingConfig, ann, "config.annealing") if ann is not None else None
+    known = {f.name for f in fields(TrainConfig)}
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"config: unknown keys {sorted(unknown)}; expected a subset of {sorted(known)}")
+    return TrainConfig(task=task, ppo=ppo, annealing=annealing, **d)
+
+
+def _seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed % (2**32))
+
+
+class Trainer:
+    """Owns env, PPO, annealer and the run folder. ``Trainer(cfg, run_dir).train()``."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False) -> None:
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        self.ckpt_dir = self.run_dir / "checkpoints"
+        _seed_everything(cfg.seed)
+        torch.set_num_threads(1)
+        demo = None
+        if cfg.demo_path:
+            from eadex.demo.retargeted import RetargetedDemo
+
+            demo = RetargetedDemo.load(cfg.demo_path)
+        self.env = EaDexEnv(
+            backend=cfg.backend,
+            hand=cfg.hand,
+            object=cfg.object,
+            demo=demo,
+            num_envs=cfg.num_envs,
+            seed=cfg.seed,
+            config=cfg.task,
+        )
+        self.vec = RslRlVecEnv(self.env)
+        self.train_cfg = cfg.ppo.rsl_rl_cfg()
+        self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
+        self.annealer = DemoAnnealer(cfg.resolved_annealing())
+        self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
+        self.iteration = 0
+        self.env_steps = 0
+        self.wall_time = 0.0
+        self._success_window: list[float] = []
+        if resume:
+            self.load(self.ckpt_dir / "latest.pt")
+        else:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(self.run_dir / "config.json", json.dumps(to_jsonable(cfg), indent=2))
+        self._writer: Any = None
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: Path) -> Path:
+        """Atomic checkpoint: models, optimiser, annealer, counters, RNG states."""
+        state = {
+            "alg": self.alg.save(),
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "wall_time": self.wall_time,
+            "annealer": self.annealer.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+            "config": to_jsonable(self.cfg),
+        }
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    def load(self, path: Path) -> None:
+        """Restore a checkpoint written by :meth:`save` (clear error when missing/corrupt)."""
+        if not path.is_file():
+            raise FileNotFoundError(f"checkpoint {path} does not exist (nothing to resume)")
+        try:
+            state = torch.load(path, weights_only=False, map_location="cpu")
+        except Exception as e:
+            raise ValueError(f"checkpoint {path} is unreadable: {e}") from e
+        self.alg.load(state["alg"], None, strict=True)
+        self.iteration = int(state["iteration"])
+        self.env_steps = int(state["env_steps"])
+        self.wall_time = float(state["wall_time"])
+        self.annealer.load_state_dict(state["annealer"])
+        self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
+        torch.set_rng_state(state["torch_rng"])
+
+    # ------------------------------------------------------------------ loop
+    def _writer_or_none(self) -> Any:
+        if self._writer is None:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._writer = SummaryWriter(log_dir=str(self.run_dir / "tb"))
+            except Exception:  # tensorboard missing: metrics.jsonl still has everything
+                self._writer = False
+        return self._writer or None
+
+    def train_iteration(self) -> dict[str, float]:
+        """One PPO iteration (rollout + update + annealing); returns that epoch's metrics."""
+        t0 = time.time()
+        obs = self.vec.get_observations()
+        self.alg.train_mode()
+        sums: dict[str, float] = {}
+        lengths: list[float] = []
+        successes: list[float] = []
+        angles: list[float] = []
+        steps = self.train_cfg["num_steps_per_env"]
+        with torch.inference_mode():
+            for _ in range(steps):
+                actions = self.alg.act(obs)
+                obs, rew, dones, extras = self.vec.step(actions)
+                self.alg.process_env_step(obs, rew, dones, extras)
+                info = self.vec.last_info
+                for k, v in info["reward_terms"].items():
+                    sums[k] = sums.get(k, 0.0) + float(v.mean())
+                sums["total"] = sums.get("total", 0.0) + float(rew.mean())
+                fin = info["final"]
+                if fin:
+                    lengths += fin["length"].tolist()
+                    successes += fin["success"].astype(float).tolist()
+                    angles += fin["final_angle"].tolist()
+            self.alg.compute_returns(obs)
+        losses = self.alg.update()
+        self.env_steps += steps * self.env.num_envs
+        epoch = self.iteration
+        mean_len = float(np.mean(lengths)) if lengths else float(np.mean(self.env.stats.length))
+        r_con = sums.get("con", 0.0) / steps
+        annealed = self.annealer.update(epoch, r_con, mean_len)
+        self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
+        self._success_window = (self._success_window + successes)[-200:]
+        dt = time.time() - t0
+        self.wall_time += dt
+        m: dict[str, float] = {
+            "epoch": epoch,
+            "env_steps": self.env_steps,
+            "wall_time": self.wall_time,
+            "fps": steps * self.env.num_envs / dt,
+            "episodes": len(lengths),
+            "success_rate": float(np.mean(successes)) if successes else math.nan,
+            "success_rate_recent": float(np.mean(self._success_window)) if self._success_window else math.nan,
+            "final_angle": float(np.mean(angles)) if angles else math.nan,
+            "episode_length": mean_len,
+            "w_imi": self.annealer.w_imi,
+            "w_bc": self.annealer.w_bc,
+            "annealed": float(annealed),
+            **{f"reward_{k}": v / steps for k, v in sums.items()},
+            **{f"loss_{k}": float(v) for k, v in losses.items()},
+        }
+        self.iteration += 1
+        return m
+
+    def train(self, iterations: int | None = None, progress: Callable[[dict[str, float]], None] | None = None) -> list[dict]:
+        """Run up to ``iterations`` more epochs (default: until cfg.iterations), checkpointing as it goes."""
+        target = self.cfg.iterations if iterations is None else self.iteration + iterations
+        out = []
+        start = time.time()
+        writer = self._writer_or_none()
+        while self.iteration < target:
+            m = self.train_iteration()
+            out.append(m)
+            with open(self.run_dir / "metrics.jsonl", "a") as f:
+                f.write(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}) + "\n")
+            if writer is not None:
+                for k, v in m.items():
+                    if isinstance(v, float) and not math.isnan(v):
+                        writer.add_scalar(k, v, int(m["epoch"]))
+            if progress:
+                progress(m)
+            if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration >= target:
+                self.save(self.ckpt_dir / "latest.pt")
+            if self.cfg.time_limit_s and time.time() - start > self.cfg.time_limit_s:
+                self.save(self.ckpt_dir / "latest.pt")
+                break
+        if writer is not None:
+            writer.flush()
+        return out
+
+    def policy(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """Deterministic policy: observations (N, obs_dim) -> actions (N, action_dim)."""
+        actor = self.alg.get_policy()
+        actor.eval()
+
+        def act(obs: torch.Tensor) -> torch.Tensor:
+            with torch.inference_mode():
+                return actor(self.vec._wrap(obs))
+
+        return act
+
+    def close(self) -> None:
+        """Release the env and the log writer."""
+        if self._writer:
+            self._writer.close()
+        self.env.close()
+
+
+def load_run_config(run_dir: str | Path) -> TrainConfig:
+    """The TrainConfig stored in a run folder."""
+    p = Path(run_dir) / "config.json"
+    if not p.is_file():
+        raise FileNotFoundError(f"{p} not found: {run_dir} is not an EaDex run folder")
+    return config_from_json(json.loads(p.read_text()))
+
+
+__all__ = ["PPOConfig", "TrainConfig", "Trainer", "default_annealing", "load_run_config"]
