@@ -9,7 +9,9 @@ protocol and computes rewards with the pure functions of :mod:`eadex.rewards` fr
     obs, reward, terminated, truncated, info = env.step(actions)   # actions (N, action_dim)
 
 ``info["final"]`` holds, for environments that finished this step, their episode statistics
-(``success``, ``final_angle``, ``length``); ``info["reward_terms"]`` every reward term (N,).
+(``env_ids``, ``success``, ``final_angle``, ``length``, ``return``, ``diverged``);
+``info["reward_terms"]`` every reward term (N,); ``info["pre_reset"]`` the object state and demo
+frame of every env after this step, before any auto-reset (for metrics such as ADD-AUC).
 :class:`EaDexGymEnv` offers the single-environment Gymnasium-style interface.
 """
 
@@ -33,7 +35,7 @@ Mode = Literal["train", "replay"]
 
 def load_default_demo(hand: str, obj: str) -> RetargetedDemo:
     """The built-in demonstration for (hand, object), built and cached on first use."""
-    from eadex.demo import builtin
+    from eadex.demo import builtin  # type: ignore[attr-defined]
 
     return builtin.load(hand, obj)
 
@@ -87,10 +89,7 @@ class EaDexEnv:
         self._check_demo(demo)
         demo = resample_demo(demo, self.spec.control_dt)
         wrist_cols = np.array(
-            [
-                [self.sim.actuated_joint_names.index(h.qualify(j)) for j in h.wrist_joints[:3]]
-                for h in self.spec.hands
-            ]
+            [[self.sim.actuated_joint_names.index(h.qualify(j)) for j in h.wrist_joints[:3]] for h in self.spec.hands]
         )
         if self.cfg.align_demo_to_platform:
             demo = align_demo(demo, self.spec.platform, self.spec.object.rest_height, wrist_cols)
@@ -132,9 +131,7 @@ class EaDexEnv:
     def _check_demo(self, demo: RetargetedDemo) -> None:
         a = len(self.sim.actuated_joint_names)
         if demo.hand != self.hand:
-            raise ValueError(
-                f"demo {demo.name!r} is retargeted to {demo.hand!r}, but the env's hand is {self.hand!r}"
-            )
+            raise ValueError(f"demo {demo.name!r} is retargeted to {demo.hand!r}, but the env's hand is {self.hand!r}")
         if demo.qpos.shape[1] != a:
             raise ValueError(
                 f"demo {demo.name!r}: qpos has {demo.qpos.shape[1]} columns, expected {a} "
@@ -227,9 +224,7 @@ class EaDexEnv:
         """Apply actions (N, action_dim) for one control step; auto-resets finished envs."""
         a = actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else np.asarray(actions)
         if a.shape != (self.num_envs, self.action_dim):
-            raise ValueError(
-                f"actions: expected shape {(self.num_envs, self.action_dim)}, got {tuple(a.shape)}"
-            )
+            raise ValueError(f"actions: expected shape {(self.num_envs, self.action_dim)}, got {tuple(a.shape)}")
         a = np.nan_to_num(a.astype(np.float64), nan=0.0)
         ref_next = self.reference(1)
         if self.mode == "replay":
@@ -244,11 +239,7 @@ class EaDexEnv:
         self.stats.length += 1
 
         state = self.sim.get_state()
-        bad = (
-            diverged
-            | ~np.all(np.isfinite(state.hand_qpos), axis=1)
-            | ~np.all(np.isfinite(state.object_pos), axis=1)
-        )
+        bad = diverged | ~np.all(np.isfinite(state.hand_qpos), axis=1) | ~np.all(np.isfinite(state.object_pos), axis=1)
         state = _sanitize(state)
         reward, terms = self._reward(state, a, targets, ref_next)
         reward = np.where(bad, 0.0, reward)
@@ -262,6 +253,12 @@ class EaDexEnv:
         )
         done = terminated | truncated
         final: dict[str, np.ndarray] = {}
+        pre_reset = {
+            "object_pos": state.object_pos.copy(),
+            "object_quat": state.object_quat.copy(),
+            "object_angle": state.object_angle.copy(),
+            "frame": self.frame.copy(),
+        }
         if done.any():
             ids = np.nonzero(done)[0]
             angle = state.object_angle[ids]
@@ -280,6 +277,7 @@ class EaDexEnv:
             "reward_terms": {k: torch.as_tensor(v, dtype=torch.float32) for k, v in terms.items()},
             "final": final,
             "diverged": bad,
+            "pre_reset": pre_reset,
         }
         return (
             self._to_torch(obs),
@@ -390,9 +388,7 @@ class EaDexEnv:
             rc.contact_min_force,
         )
         ref_pos = torch.as_tensor(self.demo.contact_pos[frames])
-        return R.contact_reward(
-            sim_pos, sim_has, ref_pos, ref_part >= 0, rc.contact_coef, rc.contact_miss_distance
-        )
+        return R.contact_reward(sim_pos, sim_has, ref_pos, ref_part >= 0, rc.contact_coef, rc.contact_miss_distance)
 
     @staticmethod
     def _to_torch(x: np.ndarray) -> torch.Tensor:

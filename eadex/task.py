@@ -152,11 +152,7 @@ class ActionMap:
         is_wrist = np.array([s.startswith("wrist_") for s in short])
         scale = np.array(
             [
-                cfg.wrist_pos_scale
-                if s in ("wrist_x", "wrist_y", "wrist_z")
-                else cfg.wrist_rot_scale
-                if w
-                else 0.0
+                cfg.wrist_pos_scale if s in ("wrist_x", "wrist_y", "wrist_z") else cfg.wrist_rot_scale if w else 0.0
                 for s, w in zip(short, is_wrist)
             ]
         )

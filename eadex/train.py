@@ -307,7 +307,9 @@ class Trainer:
         self.iteration += 1
         return m
 
-    def train(self, iterations: int | None = None, progress: Callable[[dict[str, float]], None] | None = None) -> list[dict]:
+    def train(
+        self, iterations: int | None = None, progress: Callable[[dict[str, float]], None] | None = None
+    ) -> list[dict]:
         """Run up to ``iterations`` more epochs (default: until cfg.iterations), checkpointing as it goes."""
         target = self.cfg.iterations if iterations is None else self.iteration + iterations
         out = []
@@ -317,7 +319,10 @@ class Trainer:
             m = self.train_iteration()
             out.append(m)
             with open(self.run_dir / "metrics.jsonl", "a") as f:
-                f.write(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()}) + "\n")
+                f.write(
+                    json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in m.items()})
+                    + "\n"
+                )
             if writer is not None:
                 for k, v in m.items():
                     if isinstance(v, float) and not math.isnan(v):

@@ -123,12 +123,15 @@ def description(side: Side) -> RobotDesc:
     """Collision-only robot description of the Allegro hand on ``side`` (wrist included)."""
     s = 1.0 if side == "right" else -1.0
     palm_cols = tuple(
-        Collision(Box(size), Origin((c[0], c[1] if k == 0 else s * c[1], c[2]))) for k, (size, c) in enumerate(_PALM_BOXES)
+        Collision(Box(size), Origin((c[0], c[1] if k == 0 else s * c[1], c[2])))
+        for k, (size, c) in enumerate(_PALM_BOXES)
     )
     palm = Link(PALM, Inertial(_PALM_MASS, (_PALM_INERTIA,) * 3 + (0.0,) * 3), palm_cols)  # type: ignore[arg-type]
     marker = Link("wrist", Inertial(0.001, (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)))
     links: list[Link] = [palm, marker]
-    rows: list[JointRow] = [("wrist_joint", "fixed", PALM, "wrist", (0.0, 0.0, _WRIST_MARKER_Z), (0, 0, 0), (0, 0, 0), None)]
+    rows: list[JointRow] = [
+        ("wrist_joint", "fixed", PALM, "wrist", (0.0, 0.0, _WRIST_MARKER_Z), (0, 0, 0), (0, 0, 0), None)
+    ]
     for first, xyz, rpy in _FINGER_BASES:
         ls, rs = _chain(first, xyz, rpy, PALM)
         tip, tip_row = _tip(first + 3, (0.0, 0.0, _FINGER[3][3]))

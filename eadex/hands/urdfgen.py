@@ -214,10 +214,10 @@ class RobotDesc:
             children.setdefault(j.parent, []).append(j.child)
         seen, stack = {root}, [root]
         while stack:
-            for c in children.get(stack.pop(), []):
-                if c not in seen:
-                    seen.add(c)
-                    stack.append(c)
+            for child in children.get(stack.pop(), []):
+                if child not in seen:
+                    seen.add(child)
+                    stack.append(child)
         if seen != known:
             raise ValueError(f"{where}: links not reachable from root {root!r}: {sorted(known - seen)}")
 
@@ -291,7 +291,8 @@ def _link_xml(lk: Link) -> list[str]:
         "    <inertial>",
         f"      {_origin_xml(Origin(i.com))}",
         f'      <mass value="{_f(i.mass)}"/>',
-        f'      <inertia ixx="{_f(ixx)}" ixy="{_f(ixy)}" ixz="{_f(ixz)}" iyy="{_f(iyy)}" iyz="{_f(iyz)}" izz="{_f(izz)}"/>',
+        f'      <inertia ixx="{_f(ixx)}" ixy="{_f(ixy)}" ixz="{_f(ixz)}" '
+        f'iyy="{_f(iyy)}" iyz="{_f(iyz)}" izz="{_f(izz)}"/>',
         "    </inertial>",
     ]
     for c in lk.collisions:
@@ -399,7 +400,9 @@ def _geometry(kind: str, dims: tuple[float, ...], where: str) -> Geometry:
         return Cylinder(dims[0], dims[1])
     if kind == "sphere" and len(dims) == 1:
         return Sphere(dims[0])
-    raise ValueError(f"{where}: expected box (3 sizes), cylinder (radius, length) or sphere (radius), got {kind} {dims}")
+    raise ValueError(
+        f"{where}: expected box (3 sizes), cylinder (radius, length) or sphere (radius), got {kind} {dims}"
+    )
 
 
 def link_from_row(name: str, row: LinkRow) -> Link:
@@ -471,4 +474,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # Run the canonical module's main: the hand modules import ``eadex.hands.urdfgen``, not ``__main__``.
+    from eadex.hands.urdfgen import main as _main
+
+    raise SystemExit(_main())

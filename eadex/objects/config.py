@@ -21,6 +21,10 @@ class ObjectConfig:
         part_meshes: (bottom, top) watertight surface meshes in the part frames (for contacts, ADD).
         rest_height: height (m) of the bottom frame above the surface the object stands on, when
             resting with identity orientation.
+        joint: name of the hinge joint.
+        hinge_axis / hinge_origin: the URDF hinge: axis (positive angle opens the lid) and joint
+            origin (the top frame's origin in the bottom frame, no rotation), so
+            ``T_top = T_bottom · Trans(hinge_origin) · Rot(hinge_axis, angle)``.
     """
 
     name: str
@@ -30,6 +34,8 @@ class ObjectConfig:
     part_meshes: tuple[Path, Path]
     rest_height: float = 0.0
     joint: str = "hinge"
+    hinge_axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    hinge_origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def parts(self) -> tuple[str, str]:

@@ -116,7 +116,7 @@ def _load_folder(folder: Path) -> list[trimesh.Trimesh]:
     return pieces
 
 
-def piece_obj(mesh: trimesh.Trimesh) -> str:
+def obj_text(mesh: trimesh.Trimesh) -> str:
     """OBJ text of one mesh: vertices and faces only, no header (stable for committed files)."""
     return str(
         trimesh.exchange.obj.export_obj(
@@ -146,7 +146,7 @@ def decompose(mesh: trimesh.Trimesh, params: CoacdParams | None = None, use_cach
     tmp = Path(tempfile.mkdtemp(prefix=f".{key[:12]}.", dir=root))
     try:
         for i, p in enumerate(pieces):
-            atomic_write_text(tmp / f"piece_{i:03d}.obj", piece_obj(p))
+            atomic_write_text(tmp / f"piece_{i:03d}.obj", obj_text(p))
         info = {"params": params.to_dict(), "coacd_version": version, "num_pieces": len(pieces), "seconds": seconds}
         atomic_write_text(tmp / "params.json", json.dumps(info, indent=2, sort_keys=True) + "\n")
         if folder.exists():  # another process won the race, or use_cache=False: replace

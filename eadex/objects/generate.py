@@ -15,6 +15,8 @@ import numpy as np
 import trimesh
 
 PLATFORM_FOOTPRINT: tuple[float, float] = (0.2, 0.2)
+#: longest edge (m) of the stored part meshes: about 250-600 vertices a part, like ARCTIC's tiny meshes.
+MAX_EDGE = 0.03
 
 
 @dataclass(frozen=True)
@@ -49,9 +51,11 @@ def _ycyl(center_xz: tuple[float, float], radius: float, y0: float, y1: float, s
 
 
 def _solid(parts: list[trimesh.Trimesh], what: str) -> trimesh.Trimesh:
-    """Boolean union (manifold3d) of ``parts``; checked watertight."""
+    """Boolean union (manifold3d) of ``parts``, subdivided to ``MAX_EDGE``; checked watertight."""
     mesh = parts[0] if len(parts) == 1 else trimesh.boolean.union(parts, engine="manifold")
     mesh.merge_vertices()
+    v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=MAX_EDGE)
+    mesh = trimesh.Trimesh(v, f, process=True)
     if not mesh.is_watertight or mesh.volume <= 0:
         raise RuntimeError(f"generated {what} mesh is not a watertight solid")
     return mesh

@@ -1,0 +1,547 @@
+"""SAPIEN 3 (PhysX CPU) implementation of :class:`~eadex.backends.base.SimBackend`.
+
+Layout: one ``sapien.Scene`` with its own ``PhysxCpuSystem`` per env, no render system (ever:
+URDF ``<visual>`` elements are dropped before building). Measured against one shared PhysX
+scene (envs spatially offset, or co-located and separated by collision bits) the shared scene
+steps ~1.5x faster in raw physics, but needs float32 world offsets (precision falls with the
+offset), the bit variant caps at 32 envs and slows down from the cross-env broad phase, and
+per-env scenes keep every env bit-identical and independent (own contact cache, own islands).
+
+Each scene holds: a ground plane (z = 0, collision only), the platform (static box), each hand
+(URDF, root link fixed at the world origin, ``<mimic>`` NOT turned into a tendon) and the object
+(URDF, free root ``bottom``, passive ``hinge``). Physical parameters (module constants below):
+PhysX TGS, ``spec.timestep``, ``SOLVER_ITERATIONS`` per articulation, sleeping disabled, joint
+friction / link damping 0, friction 1.0 on hands, object and ground (PhysX averages the two
+materials of a pair), ``spec.platform.friction`` on the platform, restitution 0.
+
+Drives: PhysX articulation drives in ``force`` mode, ``set_drive_properties(kp, kv,
+force_limit)`` with the config's gains: force = kp (q* - q) - kv q' in N / N·m (verified by
+test against a static load). Mimic joints get drive targets ``mult * q_src* + offset`` with the
+finger gains (coupled targets, not a tendon). The object hinge has no drive.
+
+Gravity compensation: 1.0 -> ``disable_gravity`` on every hand link; a fraction c -> gravity
+stays on and each hand link gets ``-c m g`` at its COM every substep.
+
+Contacts come from ``get_contacts()`` after the last substep (like MuJoCo: the last physics
+step's forces, not a sum over substeps). A point's ``impulse`` is the normal impulse acting on
+``bodies[0]`` (verified by test); force = impulse / timestep, ``-`` that on ``bodies[1]``. After
+``set_state`` an env reports no contacts until its next ``step``.
+
+Divergence (``step`` mask): non-finite state, ``|qvel| > MAX_QVEL`` or the object farther than
+``MAX_OBJECT_DIST`` from the origin. A diverged env is no longer stepped and stays flagged until
+``set_state`` writes it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import sapien
+from sapien import physx
+
+from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
+from eadex.hands.config import HandConfig
+from eadex.math3d import quat_to_mat
+from eadex.scene import SceneSpec, default_wrist_pose
+
+#: PhysX solver position / velocity iterations of every articulation
+SOLVER_ITERATIONS: tuple[int, int] = (12, 1)
+#: static = dynamic friction of hand, object and ground shapes (the platform's is in the spec)
+FRICTION = 1.0
+RESTITUTION = 0.0
+#: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
+MAX_DEPENETRATION_VELOCITY = 1.0
+#: PhysX per-link speed caps (SAPIEN's link defaults, 10 m/s and 50 rad/s, would bite)
+MAX_LINK_LINEAR_VELOCITY = 1.0e3
+MAX_LINK_ANGULAR_VELOCITY = 1.0e3
+#: divergence thresholds
+MAX_QVEL = 1.0e3
+MAX_OBJECT_DIST = 100.0
+
+_COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
+_COL_HAND = _COL["hand"]
+_COL_PLATFORM = _COL["platform"]
+
+
+@dataclass
+class _Env:
+    """The SAPIEN objects of one environment."""
+
+    scene: sapien.Scene
+    hands: list[physx.PhysxArticulation]
+    obj: physx.PhysxArticulation
+    hand_joints: list[list[physx.PhysxArticulationJoint]]  # per hand, articulation active-joint order
+    links: dict[str, physx.PhysxArticulationLinkComponent]  # qualified name -> link
+    #: entity per-scene id -> (contact row or -1, contact column or -1)
+    kinds: dict[int, tuple[int, int]] = field(default_factory=dict)
+    gc_links: list[tuple[physx.PhysxArticulationLinkComponent, np.ndarray]] = field(default_factory=list)
+    contacts_valid: bool = False
+    diverged: bool = False
+
+
+def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.ndarray) -> np.ndarray:
+    """Initial actuated values of hand ``i``: given, or the default wrist and zero fingers (clipped)."""
+    if spec.hand_qpos is not None:
+        return np.asarray(spec.hand_qpos[i], dtype=np.float64)
+    q = np.zeros(len(hand.actuated_joints))
+    q[:6] = default_wrist_pose(hand.side)
+    return np.clip(q, limits[:, 0], limits[:, 1])
+
+
+def _collision_words(spec: SceneSpec) -> dict[str, list[int]]:
+    """PhysX filter words per qualified hand link: SAPIEN kills a pair when ``word2 & word2 != 0``
+    and ``word3`` is equal, so each (hand, group) gets a bit; palm links carry their fingers' bits."""
+    words: dict[str, list[int]] = {}
+    nbit = 0
+
+    def bit() -> int:
+        nonlocal nbit
+        if nbit >= 32:
+            raise ValueError("SapienBackend: more than 32 hand collision groups in the scene")
+        nbit += 1
+        return 1 << (nbit - 1)
+
+    for hand in spec.hands:
+        palm = hand.collision_groups.get(hand.palm_link, "palm")
+        groups = sorted(set(hand.collision_groups.values()) | {palm})
+        gbit = {g: bit() for g in groups}
+        whole = 0 if spec.hand_self_collision else bit()
+        fingers = 0
+        for g in groups:
+            if g != palm:
+                fingers |= gbit[g]
+        for link, g in hand.collision_groups.items():
+            w2 = gbit[g] | whole | (fingers if g == palm else 0)
+            words[hand.qualify(link)] = [1, 1, w2, 1]
+        words[f"{hand.side}/*"] = [1, 1, whole, 1]  # links missing from the table (own group)
+    return words
+
+
+class SapienBackend:
+    """Batched SAPIEN 3 scene for one :class:`SceneSpec` (see module docstring)."""
+
+    def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if spec.gravity_compensation < 0:
+            raise ValueError(f"SceneSpec.gravity_compensation must be >= 0, got {spec.gravity_compensation}")
+        self.spec = spec
+        self.num_envs = int(num_envs)
+        self._closed = False
+        self._rng = np.random.default_rng(spec.seed)
+        self._words = _collision_words(spec)
+        self._envs: list[_Env] = []
+        try:
+            for _ in range(self.num_envs):
+                self._envs.append(self._build_env())
+        except Exception:
+            self._envs = []
+            self._closed = True
+            raise
+        self._index()
+        self._init_state()
+
+    # ------------------------------------------------------------------ building
+    def _new_scene(self) -> sapien.Scene:
+        """A physics-only scene with the spec's gravity and timestep (no render system)."""
+        old = physx.get_scene_config()
+        physx.set_scene_config(
+            gravity=np.asarray(self.spec.gravity, dtype=np.float32),
+            bounce_threshold=2.0,
+            enable_pcm=True,
+            enable_tgs=True,
+            enable_ccd=False,
+            enable_enhanced_determinism=False,
+            enable_friction_every_iteration=True,
+            cpu_workers=0,
+        )
+        try:
+            scene = sapien.Scene([physx.PhysxCpuSystem()])
+        finally:
+            physx.set_scene_config(old)
+        scene.timestep = self.spec.timestep
+        return scene
+
+    def _load(
+        self, scene: sapien.Scene, urdf: str, fixed: bool, words: dict[str, list[int]] | None, prefix: str
+    ) -> physx.PhysxArticulation:
+        """Load a collision-only articulation: no visuals, no mimic tendons, filter words per link."""
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = fixed
+        loader.set_material(FRICTION, FRICTION, RESTITUTION)
+        builder = loader.load_file_as_articulation_builder(urdf)
+        for lb in builder.link_builders:
+            lb.visual_records = []  # a render component cannot be made on this machine
+            if words is not None:
+                lb.collision_groups = list(words.get(prefix + lb.name, words[prefix + "*"]))
+        art = builder.build(fix_root_link=fixed, build_mimic_joints=False)
+        art.set_solver_position_iterations(SOLVER_ITERATIONS[0])
+        art.set_solver_velocity_iterations(SOLVER_ITERATIONS[1])
+        art.set_sleep_threshold(0.0)
+        for link in art.links:
+            link.set_linear_damping(0.0)
+            link.set_angular_damping(0.0)
+            link.set_max_linear_velocity(MAX_LINK_LINEAR_VELOCITY)
+            link.set_max_angular_velocity(MAX_LINK_ANGULAR_VELOCITY)
+            link.set_max_depenetration_velocity(MAX_DEPENETRATION_VELOCITY)
+        for j in art.get_active_joints():
+            j.set_friction(0.0)
+        return art
+
+    def _build_env(self) -> _Env:
+        """One scene: ground, platform, hands, object."""
+        spec = self.spec
+        scene = self._new_scene()
+        ground_mat = physx.PhysxMaterial(FRICTION, FRICTION, RESTITUTION)
+        ground = scene.add_ground(0.0, render=False, material=ground_mat)
+        pl = spec.platform
+        b = scene.create_actor_builder()
+        half = np.asarray(pl.size, dtype=np.float64) / 2
+        b.add_box_collision(
+            half_size=half.tolist(), material=physx.PhysxMaterial(pl.friction, pl.friction, RESTITUTION)
+        )
+        b.set_physx_body_type("static")
+        b.initial_pose = sapien.Pose([pl.center_xy[0], pl.center_xy[1], half[2]])
+        platform = b.build(name="platform")
+
+        hands: list[physx.PhysxArticulation] = []
+        hand_joints: list[list[physx.PhysxArticulationJoint]] = []
+        links: dict[str, physx.PhysxArticulationLinkComponent] = {}
+        for hand in spec.hands:
+            art = self._load(scene, str(hand.urdf), True, self._words, f"{hand.side}/")
+            art.set_root_pose(sapien.Pose())
+            hands.append(art)
+            hand_joints.append(list(art.get_active_joints()))
+            for link in art.links:
+                links[hand.qualify(link.name)] = link
+        obj = self._load(scene, str(spec.object.urdf), False, None, "")
+        by_name = {link.name: link for link in obj.links}
+        for part in spec.object.parts:
+            if part not in by_name:
+                raise ValueError(f"object {spec.object.name!r}: URDF has no link {part!r}; links: {sorted(by_name)}")
+            links[f"object/{part}"] = by_name[part]
+        if obj.root.name != "bottom":
+            raise ValueError(f"object {spec.object.name!r}: root link must be 'bottom', got {obj.root.name!r}")
+        env = _Env(scene=scene, hands=hands, obj=obj, hand_joints=hand_joints, links=links)
+        env.kinds[platform.per_scene_id] = (-1, _COL_PLATFORM)
+        env.kinds[ground.per_scene_id] = (-1, -1)
+        return env
+
+    def _index(self) -> None:
+        """Names, joint index maps, drives, contact rows (from env 0, same in every env)."""
+        spec = self.spec
+        env0 = self._envs[0]
+        jn: list[str] = []
+        act: list[str] = []
+        limits: list[np.ndarray] = []
+        link_names: list[str] = []
+        #: per hand: articulation index of each state joint (all_joints order) and of each actuated joint
+        self._state_idx: list[np.ndarray] = []
+        self._act_idx: list[np.ndarray] = []
+        #: per hand: (mimic art index, source position in actuated order, multiplier, offset)
+        self._mimic: list[list[tuple[int, int, float, float]]] = []
+        self._dof: list[int] = []
+        for h, hand in enumerate(spec.hands):
+            art = env0.hands[h]
+            names = [j.name for j in env0.hand_joints[h]]
+            missing = [j for j in hand.all_joints if j not in names]
+            extra = [j for j in names if j not in hand.all_joints]
+            if missing or extra:
+                raise ValueError(
+                    f"hand {hand.name}/{hand.side}: URDF joints do not match the config "
+                    f"(missing in URDF: {missing}; not in config: {extra})"
+                )
+            pos = {n: k for k, n in enumerate(names)}
+            self._state_idx.append(np.array([pos[j] for j in hand.all_joints], dtype=np.int64))
+            self._act_idx.append(np.array([pos[j] for j in hand.actuated_joints], dtype=np.int64))
+            apos = {j: k for k, j in enumerate(hand.actuated_joints)}
+            self._mimic.append([(pos[m.joint], apos[m.source], m.multiplier, m.offset) for m in hand.mimic])
+            self._dof.append(art.dof)
+            jn += [hand.qualify(j) for j in hand.all_joints]
+            act += [hand.qualify(j) for j in hand.actuated_joints]
+            lim = np.array([env0.hand_joints[h][pos[j]].get_limits()[0] for j in hand.actuated_joints])
+            limits.append(lim.astype(np.float64))
+            link_names += [hand.qualify(lk.name) for lk in art.links if len(lk.collision_shapes) > 0]
+        self.hand_joint_names: tuple[str, ...] = tuple(jn)
+        self.actuated_joint_names: tuple[str, ...] = tuple(act)
+        self.actuated_limits: np.ndarray = np.concatenate(limits, axis=0)
+        self.hand_link_names: tuple[str, ...] = tuple(link_names)
+        self._bodies = self.hand_link_names + ("object/bottom", "object/top")
+        self._act_off = np.cumsum([0] + [len(h.actuated_joints) for h in spec.hands])
+        self._state_off = np.cumsum([0] + [len(h.all_joints) for h in spec.hands])
+        rows = {n: k for k, n in enumerate(self._bodies)}
+        g = np.asarray(spec.gravity, dtype=np.float64)
+        c = float(spec.gravity_compensation)
+        for env in self._envs:
+            for h, hand in enumerate(spec.hands):
+                gains = [hand.gains_of(j) for j in hand.actuated_joints]
+                joints = env.hand_joints[h]
+                for k, gn in zip(self._act_idx[h], gains):
+                    joints[k].set_drive_properties(gn.kp, gn.kv, gn.force_limit, "force")
+                fg = hand.gains_fingers
+                for k, _, _, _ in self._mimic[h]:
+                    joints[k].set_drive_properties(fg.kp, fg.kv, fg.force_limit, "force")
+            for name, link in env.links.items():
+                if name.startswith("object/"):
+                    env.kinds[link.entity.per_scene_id] = (rows[name], _COL[name])
+                else:
+                    env.kinds[link.entity.per_scene_id] = (rows.get(name, -1), _COL_HAND)
+                    if c == 1.0:
+                        link.set_disable_gravity(True)
+                    elif c != 0.0 and link.mass > 0:
+                        env.gc_links.append((link, (-c * link.mass * g).astype(np.float32)))
+
+    def _init_state(self) -> None:
+        """Write the spec's initial state and PD targets into every env."""
+        spec = self.spec
+        n = self.num_envs
+        qpos = np.zeros(len(self.hand_joint_names))
+        targets = np.zeros(len(self.actuated_joint_names))
+        for h, hand in enumerate(spec.hands):
+            a0, a1 = self._act_off[h], self._act_off[h + 1]
+            q = _hand_initial_qpos(spec, hand, h, self.actuated_limits[a0:a1])
+            targets[a0:a1] = q
+            qall = dict(zip(hand.actuated_joints, q))
+            for m in hand.mimic:
+                qall[m.joint] = m.multiplier * qall[m.source] + m.offset
+            s0 = self._state_off[h]
+            qpos[s0 : s0 + len(hand.all_joints)] = [qall[j] for j in hand.all_joints]
+        quat = np.asarray(spec.object_quat, dtype=np.float64)
+        state = SimState(
+            hand_qpos=np.tile(qpos, (n, 1)),
+            hand_qvel=np.zeros((n, len(qpos))),
+            object_pos=np.tile(np.asarray(spec.initial_object_pos, dtype=np.float64), (n, 1)),
+            object_quat=np.tile(quat / np.linalg.norm(quat), (n, 1)),
+            object_linvel=np.zeros((n, 3)),
+            object_angvel=np.zeros((n, 3)),
+            object_angle=np.full(n, float(spec.object_angle)),
+            object_angle_vel=np.zeros(n),
+        )
+        self._targets = np.tile(targets, (n, 1))
+        self.set_state(state)
+        self.set_joint_targets(self._targets.copy())
+
+    # ------------------------------------------------------------------ helpers
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("SapienBackend is closed")
+
+    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
+        if env_ids is None:
+            return np.arange(self.num_envs)
+        ids = np.asarray(env_ids).reshape(-1)
+        if ids.dtype == bool:
+            if ids.shape != (self.num_envs,):
+                raise ValueError(f"env_ids mask: expected shape ({self.num_envs},), got {ids.shape}")
+            return np.nonzero(ids)[0]
+        if ids.size == 0:
+            return ids.astype(np.int64)
+        if not np.issubdtype(ids.dtype, np.integer):
+            raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
+        if ids.min() < 0 or ids.max() >= self.num_envs:
+            raise IndexError(f"env_ids out of range [0, {self.num_envs}): {ids}")
+        return ids
+
+    @staticmethod
+    def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name}: non-finite values")
+        return a
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> SimState:
+        """Current state of every env (copies; object linear velocity of the bottom frame origin)."""
+        self._check_open()
+        n, nj = self.num_envs, len(self.hand_joint_names)
+        hq, hv = np.zeros((n, nj)), np.zeros((n, nj))
+        pos, quat = np.zeros((n, 3)), np.zeros((n, 4))
+        v_com, angvel, com_off = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        ang, angv = np.zeros(n), np.zeros(n)
+        for i, env in enumerate(self._envs):
+            for h, art in enumerate(env.hands):
+                s0, s1 = self._state_off[h], self._state_off[h + 1]
+                hq[i, s0:s1] = art.get_qpos()[self._state_idx[h]]
+                hv[i, s0:s1] = art.get_qvel()[self._state_idx[h]]
+            obj = env.obj
+            pose = obj.get_root_pose()
+            pos[i], quat[i] = pose.p, pose.q
+            v_com[i] = obj.get_root_linear_velocity()
+            angvel[i] = obj.get_root_angular_velocity()
+            com_off[i] = obj.root.get_cmass_local_pose().p
+            ang[i] = obj.get_qpos()[0]
+            angv[i] = obj.get_qvel()[0]
+        # PhysX's root linear velocity is the COM's: v_origin = v_com - w x (R c)
+        r = np.einsum("nij,nj->ni", quat_to_mat(quat), com_off)
+        linvel = v_com - np.cross(angvel, r)
+        return SimState(
+            hand_qpos=hq,
+            hand_qvel=hv,
+            object_pos=pos,
+            object_quat=quat,
+            object_linvel=linvel,
+            object_angvel=angvel,
+            object_angle=ang,
+            object_angle_vel=angv,
+        )
+
+    def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
+        """Write ``state`` into ``env_ids`` (all by default); keeps PD targets, clears divergence and contacts."""
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        k, j = len(ids), len(self.hand_joint_names)
+        hq = self._check_shape("state.hand_qpos", state.hand_qpos, (k, j))
+        hv = self._check_shape("state.hand_qvel", state.hand_qvel, (k, j))
+        pos = self._check_shape("state.object_pos", state.object_pos, (k, 3))
+        quat = self._check_shape("state.object_quat", state.object_quat, (k, 4))
+        lv = self._check_shape("state.object_linvel", state.object_linvel, (k, 3))
+        av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
+        ang = self._check_shape("state.object_angle", state.object_angle, (k,))
+        angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
+        norm = np.linalg.norm(quat, axis=-1)
+        if np.any(np.abs(norm - 1.0) > 1e-3):
+            raise ValueError(f"state.object_quat: unit quaternions (wxyz) expected, norms {norm}")
+        for r, i in enumerate(ids):
+            env = self._envs[i]
+            for h, art in enumerate(env.hands):
+                s0, s1 = self._state_off[h], self._state_off[h + 1]
+                q = np.zeros(self._dof[h], dtype=np.float32)
+                v = np.zeros(self._dof[h], dtype=np.float32)
+                q[self._state_idx[h]] = hq[r, s0:s1]
+                v[self._state_idx[h]] = hv[r, s0:s1]
+                art.set_qpos(q)
+                art.set_qvel(v)
+            obj = env.obj
+            obj.set_root_pose(sapien.Pose(pos[r].astype(np.float32), quat[r].astype(np.float32)))
+            obj.set_qpos(np.array([ang[r]], dtype=np.float32))
+            obj.set_qvel(np.array([angv[r]], dtype=np.float32))
+            # the protocol's velocity is the bottom origin's; PhysX wants the COM's
+            p = obj.get_root_pose()
+            rc = quat_to_mat(np.asarray(p.q, dtype=np.float64)) @ np.asarray(obj.root.get_cmass_local_pose().p)
+            av32 = av[r].astype(np.float32)
+            v_com = lv[r] + np.cross(av32.astype(np.float64), rc)
+            obj.set_root_linear_velocity(v_com.astype(np.float32))
+            obj.set_root_angular_velocity(av32)
+            env.diverged = False
+            env.contacts_valid = False
+
+    def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints get coupled targets."""
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        t = self._check_shape("targets", targets, (len(ids), len(self.actuated_joint_names)))
+        for r, i in enumerate(ids):
+            env = self._envs[i]
+            self._targets[i] = t[r]
+            for h, joints in enumerate(env.hand_joints):
+                th = t[r, self._act_off[h] : self._act_off[h + 1]]
+                for k, val in zip(self._act_idx[h], th):
+                    joints[k].set_drive_target(float(val))
+                for k, src, mult, off in self._mimic[h]:
+                    joints[k].set_drive_target(float(mult * th[src] + off))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> np.ndarray:
+        """One control step (``spec.substeps`` PhysX steps per env); return the diverged mask."""
+        self._check_open()
+        bad = np.zeros(self.num_envs, dtype=bool)
+        zero = np.zeros(3, dtype=np.float32)
+        for i, env in enumerate(self._envs):
+            if env.diverged:
+                bad[i] = True
+                continue
+            for _ in range(self.spec.substeps):
+                for link, f in env.gc_links:
+                    link.add_force_torque(f, zero)
+                env.scene.step()
+            env.contacts_valid = True
+            bad[i] = env.diverged = self._diverged(env)
+        return bad
+
+    @staticmethod
+    def _diverged(env: _Env) -> bool:
+        """NaN/inf anywhere, a velocity above MAX_QVEL, or the object flung beyond MAX_OBJECT_DIST."""
+        obj = env.obj
+        pos = [obj.get_root_pose().p, obj.get_qpos()] + [a.get_qpos() for a in env.hands]
+        vel = [obj.get_root_linear_velocity(), obj.get_root_angular_velocity(), obj.get_qvel()]
+        vel += [a.get_qvel() for a in env.hands]
+        p = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in pos])
+        v = np.concatenate([np.asarray(x, dtype=np.float64).reshape(-1) for x in vel])
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            return True
+        return bool(np.abs(v).max(initial=0.0) > MAX_QVEL or np.linalg.norm(p[:3]) > MAX_OBJECT_DIST)
+
+    # ------------------------------------------------------------------ queries
+    def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
+        self._check_open()
+        known = self._envs[0].links
+        for nm in names:
+            if nm not in known:
+                raise KeyError(f"unknown link {nm!r}; known links: {sorted(known)}")
+        pos = np.zeros((self.num_envs, len(names), 3))
+        quat = np.zeros((self.num_envs, len(names), 4))
+        for i, env in enumerate(self._envs):
+            for k, nm in enumerate(names):
+                p = env.links[nm].entity_pose
+                pos[i, k], quat[i, k] = p.p, p.q
+        return pos, quat
+
+    def contacts(self) -> ContactReport:
+        """Normal contact forces of the last substep per (env, row body, target), world frame."""
+        self._check_open()
+        nb, nt = len(self._bodies), len(CONTACT_TARGETS)
+        force = np.zeros((self.num_envs, nb, nt, 3))
+        wpos = np.zeros((self.num_envs, nb, nt, 3))
+        wsum = np.zeros((self.num_envs, nb, nt))
+        inv_dt = 1.0 / self.spec.timestep
+        for e, env in enumerate(self._envs):
+            if not env.contacts_valid:
+                continue
+            kinds = env.kinds
+            for c in env.scene.get_contacts():
+                b0, b1 = c.bodies
+                r0, c0 = kinds.get(b0.entity.per_scene_id, (-1, -1))
+                r1, c1 = kinds.get(b1.entity.per_scene_id, (-1, -1))
+                if not ((r0 >= 0 and c1 >= 0) or (r1 >= 0 and c0 >= 0)):
+                    continue
+                pts = c.points
+                if not pts:
+                    continue
+                imp = np.array([p.impulse for p in pts], dtype=np.float64) * inv_dt  # on bodies[0]
+                w = np.linalg.norm(imp, axis=1)
+                ws = w.sum()
+                if ws <= 0.0:
+                    continue
+                f = imp.sum(axis=0)
+                wp = w @ np.array([p.position for p in pts], dtype=np.float64)
+                if r0 >= 0 and c1 >= 0:
+                    force[e, r0, c1] += f
+                    wpos[e, r0, c1] += wp
+                    wsum[e, r0, c1] += ws
+                if r1 >= 0 and c0 >= 0:
+                    force[e, r1, c0] -= f
+                    wpos[e, r1, c0] += wp
+                    wsum[e, r1, c0] += ws
+        has = wsum > 0
+        wpos[has] /= wsum[has][:, None]
+        return ContactReport(bodies=self._bodies, targets=CONTACT_TARGETS, force=force, position=wpos)
+
+    # ------------------------------------------------------------------ lifecycle
+    def seed(self, seed: int) -> None:
+        """Reseed the backend's generator (PhysX itself uses no randomness here)."""
+        self._check_open()
+        self._rng = np.random.default_rng(seed)
+
+    def close(self) -> None:
+        """Drop every scene; further calls raise RuntimeError."""
+        if self._closed:
+            return
+        for env in self._envs:
+            env.scene.clear()
+        self._envs = []
+        self._closed = True

@@ -1,0 +1,123 @@
+"""Evaluate a trained run: success rate (paper §4.1) and, for ARCTIC demos, ADD-AUC — on any backend."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import PPO
+
+from eadex.env import EaDexEnv
+from eadex.metrics import add_auc, sample_part_points
+from eadex.train import load_run_config
+from eadex.vecenv import RslRlVecEnv
+
+
+def load_policy(vec: RslRlVecEnv, ppo_cfg: dict[str, Any], checkpoint: Path) -> Any:
+    """The actor of a checkpoint, built for ``vec`` (deterministic forward)."""
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"checkpoint {checkpoint} does not exist")
+    state = torch.load(checkpoint, weights_only=False, map_location="cpu")
+    alg = PPO.construct_algorithm(vec.get_observations(), vec, ppo_cfg, "cpu")
+    alg.load(state["alg"], {"actor": True}, strict=True)
+    actor = alg.get_policy()
+    actor.eval()
+    return actor
+
+
+def rollout_episodes(
+    env: EaDexEnv, act: Any, episodes: int, compute_add: bool = False, max_steps: int | None = None
+) -> dict[str, Any]:
+    """Run ``act(obs) -> actions`` until ``episodes`` episodes have finished; aggregate their stats."""
+    obs = env.reset()
+    n = env.num_envs
+    traj: list[list[tuple[np.ndarray, np.ndarray, float, int]]] = [[] for _ in range(n)]
+    results: list[dict[str, Any]] = []
+    pts = sample_part_points(env.spec.object) if compute_add else None
+    budget = max_steps or (episodes // n + 2) * (env.max_episode_steps + 1)
+    for _ in range(budget):
+        with torch.inference_mode():
+            actions = act(obs)
+        obs, _, _, _, info = env.step(actions)
+        pre = info["pre_reset"]
+        if compute_add:
+            for i in range(n):
+                traj[i].append((pre["object_pos"][i], pre["object_quat"][i], pre["object_angle"][i], pre["frame"][i]))
+        fin = info["final"]
+        if fin:
+            for k, i in enumerate(fin["env_ids"]):
+                r = {
+                    "success": bool(fin["success"][k]),
+                    "final_angle": float(fin["final_angle"][k]),
+                    "length": int(fin["length"][k]),
+                    "diverged": bool(fin["diverged"][k]),
+                }
+                if compute_add and pts is not None and traj[i]:
+                    pos = np.stack([s[0] for s in traj[i]])
+                    quat = np.stack([s[1] for s in traj[i]])
+                    ang = np.array([s[2] for s in traj[i]])
+                    fr = np.array([s[3] for s in traj[i]])
+                    d = env.demo
+                    r.update(
+                        add_auc(
+                            env.spec.object,
+                            pts,
+                            (pos, quat, ang),
+                            (d.object_pos[fr], d.object_quat[fr], d.object_angle[fr]),
+                        )
+                    )
+                traj[i] = []
+                results.append(r)
+        if len(results) >= episodes:
+            break
+    results = results[:episodes]
+    if not results:
+        raise RuntimeError("evaluation finished no episode within its step budget")
+    out: dict[str, Any] = {
+        "episodes": len(results),
+        "success_rate": float(np.mean([r["success"] for r in results])),
+        "final_angle_mean_deg": float(np.degrees(np.mean([r["final_angle"] for r in results]))),
+        "episode_length_mean": float(np.mean([r["length"] for r in results])),
+        "diverged": int(sum(r["diverged"] for r in results)),
+    }
+    if compute_add:
+        out["add_auc"] = float(np.mean([r["add_auc"] for r in results]))
+        out["add_auc3"] = float(np.mean([r["add_auc3"] for r in results]))
+    return out
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    backend: str | None = None,
+    episodes: int = 16,
+    num_envs: int = 8,
+    seed: int = 12345,
+    checkpoint: str | Path | None = None,
+) -> dict[str, Any]:
+    """Success rate (and ADD-AUC for ARCTIC demos) of a run's policy, optionally on another backend."""
+    run_dir = Path(run_dir)
+    cfg = load_run_config(run_dir)
+    if backend:
+        cfg = replace(cfg, backend=backend)
+    torch.manual_seed(seed)
+    demo = None
+    if cfg.demo_path:
+        from eadex.demo.retargeted import RetargetedDemo
+
+        demo = RetargetedDemo.load(cfg.demo_path)
+    env = EaDexEnv(
+        backend=cfg.backend, hand=cfg.hand, object=cfg.object, demo=demo, num_envs=num_envs, seed=seed, config=cfg.task
+    )
+    try:
+        vec = RslRlVecEnv(env)
+        ckpt = Path(checkpoint) if checkpoint else run_dir / "checkpoints" / "latest.pt"
+        actor = load_policy(vec, cfg.ppo.rsl_rl_cfg(), ckpt)
+        is_arctic = env.demo.meta.get("source") == "arctic"
+        res = rollout_episodes(env, lambda o: actor(vec._wrap(o)), episodes, compute_add=is_arctic)
+    finally:
+        env.close()
+    res.update({"run": str(run_dir), "backend": cfg.backend, "hand": cfg.hand, "object": cfg.object})
+    return res

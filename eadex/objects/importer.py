@@ -1,0 +1,275 @@
+"""Turn a pair of part meshes + a hinge into an EaDex object asset folder.
+
+Input meshes are both given in the ``bottom`` frame at hinge angle 0 (as ARCTIC stores them).
+The asset folder holds::
+
+    <name>.urdf            collision-only URDF (links bottom/top, revolute joint hinge)
+    bottom.obj, top.obj    closed part meshes, each in its link frame
+    collision/<part>_NNN.obj, collision/coacd.json   convex pieces and the coacd parameters
+    meta.json              name, limits, masses, hinge axis/origin, rest height, coacd params/hashes
+
+The ``top`` link frame is the bottom frame translated to ``hinge_origin`` (axes aligned at angle
+0), so ARCTIC objects (hinge through the origin) keep their frames unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from eadex.io import atomic_write_text
+from eadex.objects.config import PARTS, ObjectConfig
+from eadex.objects.decompose import CoacdParams, decompose, hull_volume, obj_text
+from eadex.objects.urdf import HingeSpec, LinkSpec, inertial_from_mesh, urdf_mesh_files, write_urdf
+
+MeshLike = str | Path | trimesh.Trimesh
+META_VERSION = 1
+_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class ObjectMeta:
+    """What ``meta.json`` of an asset folder says (the hinge details ObjectConfig does not carry)."""
+
+    name: str
+    folder: Path
+    urdf: Path
+    part_meshes: tuple[Path, Path]
+    hinge_axis: tuple[float, float, float]
+    hinge_origin: tuple[float, float, float]
+    hinge_limits: tuple[float, float]
+    masses: tuple[float, float]
+    rest_height: float
+    raw: dict[str, Any]
+
+    def config(self) -> ObjectConfig:
+        """The :class:`ObjectConfig` of this asset."""
+        return ObjectConfig(
+            name=self.name,
+            urdf=self.urdf,
+            hinge_limits=self.hinge_limits,
+            masses=self.masses,
+            part_meshes=self.part_meshes,
+            rest_height=self.rest_height,
+        )
+
+    def top_pose(self, angle: float) -> np.ndarray:
+        """4×4 pose of the ``top`` link frame in the ``bottom`` frame at hinge ``angle`` (rad)."""
+        t = np.eye(4)
+        t[:3, :3] = trimesh.transformations.rotation_matrix(angle, self.hinge_axis)[:3, :3]
+        t[:3, 3] = self.hinge_origin
+        return t
+
+
+# ---------------------------------------------------------------- validation
+def _vec3(v: Sequence[float] | np.ndarray, field: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{field}: expected 3 finite numbers, got {np.asarray(v).tolist()}")
+    return a
+
+
+def _pair(v: Sequence[float], field: str) -> tuple[float, float]:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{field}: expected 2 finite numbers, got {np.asarray(v).tolist()}")
+    return float(a[0]), float(a[1])
+
+
+def validate_hinge(
+    axis: Sequence[float], origin: Sequence[float], limits: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """Unit axis, origin and (lower, upper) limits, or ValueError naming the bad field."""
+    ax = _vec3(axis, "hinge_axis")
+    n = float(np.linalg.norm(ax))
+    if n < 1e-9:
+        raise ValueError(f"hinge_axis: must be non-zero, got {ax.tolist()}")
+    org = _vec3(origin, "hinge_origin")
+    lo, hi = _pair(limits, "limits")
+    if not lo < hi:
+        raise ValueError(f"limits: lower must be < upper, got lower={lo}, upper={hi}")
+    return ax / n, org, (lo, hi)
+
+
+def validate_masses(masses: Sequence[float]) -> tuple[float, float]:
+    """(bottom, top) masses, each > 0 kg, or ValueError."""
+    mb, mt = _pair(masses, "masses")
+    for part, m in zip(PARTS, (mb, mt), strict=True):
+        if m <= 0:
+            raise ValueError(f"masses: {part} mass must be > 0 kg, got {m}")
+    return mb, mt
+
+
+def is_closed(mesh: trimesh.Trimesh) -> bool:
+    """True when the surface encloses a volume: watertight, or every edge used equally often in
+    both directions (closed but with non-manifold edges, like ARCTIC's mixer bottom)."""
+    if mesh.is_watertight:
+        return True
+    e = np.asarray(mesh.edges)
+    if len(e) == 0:
+        return False
+    key = np.sort(e, axis=1)
+    sign = np.where(e[:, 0] < e[:, 1], 1, -1)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    bal = np.zeros(int(inv.max()) + 1, dtype=int)
+    np.add.at(bal, inv.ravel(), sign)
+    return bool(np.all(bal == 0))
+
+
+def load_part_mesh(mesh: MeshLike, field: str, require_closed: bool = True) -> trimesh.Trimesh:
+    """Load a part mesh (file or Trimesh); with ``require_closed``, check it encloses a positive volume."""
+    if isinstance(mesh, trimesh.Trimesh):
+        m, src = mesh.copy(), "<Trimesh>"
+    else:
+        path = Path(mesh)
+        if not path.is_file():
+            raise FileNotFoundError(f"{field}: mesh file not found: {path}")
+        loaded = trimesh.load(path, force="mesh")
+        if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+            raise ValueError(f"{field}: {path} holds no triangle mesh")
+        m, src = loaded, str(path)
+    if len(m.faces) < 4 or not np.all(np.isfinite(m.vertices)):
+        raise ValueError(f"{field}: {src} is not a usable mesh ({len(m.faces)} faces)")
+    if require_closed:
+        if not is_closed(m):
+            open_edges = len(trimesh.grouping.group_rows(m.edges_sorted, require_count=1))
+            raise ValueError(
+                f"{field}: {src} is not watertight ({open_edges} boundary edges); a closed surface is "
+                "needed for inertia and contacts"
+            )
+        if m.volume < 0:
+            m.invert()
+        if m.volume <= 0:
+            raise ValueError(f"{field}: {src} encloses no volume")
+    return m
+
+
+# ---------------------------------------------------------------- asset writing
+def import_object(
+    bottom_mesh: MeshLike,
+    top_mesh: MeshLike,
+    name: str,
+    hinge_axis: Sequence[float],
+    hinge_origin: Sequence[float],
+    limits: Sequence[float],
+    masses: Sequence[float],
+    out_dir: str | Path,
+    coacd_params: CoacdParams | None = None,
+) -> ObjectConfig:
+    """Build an asset folder in ``out_dir`` from two part meshes (bottom frame, angle 0) + hinge."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"name: expected letters, digits, '_', '-', '.', got {name!r}")
+    axis, origin, lims = validate_hinge(hinge_axis, hinge_origin, limits)
+    mb, mt = validate_masses(masses)
+    params = coacd_params or CoacdParams()
+    bottom = load_part_mesh(bottom_mesh, "bottom_mesh")
+    top_world = load_part_mesh(top_mesh, "top_mesh")
+    top = top_world.copy()
+    top.apply_translation(-origin)
+    rest_height = float(-min(bottom.vertices[:, 2].min(), top_world.vertices[:, 2].min()))
+
+    out = Path(out_dir)
+    (out / "collision").mkdir(parents=True, exist_ok=True)
+    for old in (out / "collision").glob("*_[0-9][0-9][0-9].obj"):
+        old.unlink()
+    links: list[LinkSpec] = []
+    coacd_info: dict[str, Any] = {}
+    for part, mesh, mass in ((PARTS[0], bottom, mb), (PARTS[1], top, mt)):
+        atomic_write_text(out / f"{part}.obj", obj_text(mesh))
+        inertial = inertial_from_mesh(mesh, mass, f"{name} {part}")
+        dec = decompose(mesh, params)
+        files = []
+        for k, piece in enumerate(dec.pieces):
+            rel = f"collision/{part}_{k:03d}.obj"
+            atomic_write_text(out / rel, obj_text(piece))
+            files.append(rel)
+        links.append(LinkSpec(part, inertial, tuple(files)))
+        coacd_info[part] = {
+            "hash": dec.key,
+            "pieces": files,
+            "mesh_volume": float(mesh.volume),
+            "hull_volume": hull_volume(dec.pieces),
+            "seconds": round(dec.seconds, 3),
+        }
+    coacd_doc = {"params": params.to_dict(), "coacd_version": dec.coacd_version, "parts": coacd_info}
+    atomic_write_text(out / "collision" / "coacd.json", json.dumps(coacd_doc, indent=2, sort_keys=True) + "\n")
+
+    hinge = HingeSpec("hinge", PARTS[0], PARTS[1], _t3(origin), _t3(axis), lims)
+    urdf_name = f"{name}.urdf"
+    write_urdf(out / urdf_name, name, links, hinge)
+    meta = {
+        "version": META_VERSION,
+        "name": name,
+        "urdf": urdf_name,
+        "part_meshes": [f"{p}.obj" for p in PARTS],
+        "joint": "hinge",
+        "hinge_axis": list(_t3(axis)),
+        "hinge_origin": list(_t3(origin)),
+        "hinge_limits": list(lims),
+        "masses": [mb, mt],
+        "rest_height": rest_height,
+        "top_frame": "bottom frame translated to hinge_origin, axes aligned at angle 0",
+        "inertials": {
+            link.name: {"mass": link.inertial.mass, "com": list(link.inertial.com), "inertia": link.inertial.inertia}
+            for link in links
+        },
+        "coacd": coacd_doc,
+    }
+    atomic_write_text(out / "meta.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    return load_object(out)
+
+
+def _t3(v: np.ndarray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+# ---------------------------------------------------------------- reading
+def read_meta(folder: str | Path) -> ObjectMeta:
+    """Parse ``meta.json`` of an asset folder (FileNotFoundError/ValueError name the file and field)."""
+    folder = Path(folder)
+    path = folder / "meta.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"object asset meta not found: {path} (run `eadex assets build`?)")
+    try:
+        raw = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: invalid JSON ({e})") from e
+    try:
+        axis, origin, lims = validate_hinge(raw["hinge_axis"], raw["hinge_origin"], raw["hinge_limits"])
+        masses = validate_masses(raw["masses"])
+        rest = float(raw["rest_height"])
+        name = str(raw["name"])
+        urdf = folder / str(raw["urdf"])
+        meshes = tuple(folder / str(p) for p in raw["part_meshes"])
+    except KeyError as e:
+        raise ValueError(f"{path}: missing field {e.args[0]!r}") from e
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from e
+    if len(meshes) != 2:
+        raise ValueError(f"{path}: part_meshes must list 2 files (bottom, top), got {len(meshes)}")
+    for p in (urdf, *meshes):
+        if not p.is_file():
+            raise FileNotFoundError(f"{path}: names {p.name}, which is missing ({p})")
+    return ObjectMeta(name, folder, urdf, (meshes[0], meshes[1]), _t3(axis), _t3(origin), lims, masses, rest, raw)
+
+
+def load_object(folder: str | Path) -> ObjectConfig:
+    """The :class:`ObjectConfig` of an asset folder written by :func:`import_object`."""
+    return read_meta(folder).config()
+
+
+def check_urdf_meshes(urdf_path: str | Path) -> list[Path]:
+    """Paths of all meshes a URDF names; FileNotFoundError listing every missing one."""
+    entries = urdf_mesh_files(urdf_path)
+    missing = [(what, p) for what, p in entries if not p.is_file()]
+    if missing:
+        lines = "\n".join(f"  {what}: {p}" for what, p in missing)
+        raise FileNotFoundError(f"{urdf_path}: {len(missing)} mesh file(s) missing:\n{lines}")
+    return [p for _, p in entries]

@@ -1,0 +1,468 @@
+"""Backend contract suite: every SimBackend must pass these, through the protocol only.
+
+Parametrised over ("mujoco", "pybullet", "sapien"); a backend whose module does not import is
+skipped, and so is everything when the built-in assets are missing. Tolerances per backend live
+in ``tests/contract_tolerances.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+import trimesh
+
+from contract_tolerances import TOLERANCES
+from eadex.backends import backend_class
+from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
+from eadex.scene import SceneSpec, make_scene
+
+BACKENDS = ("mujoco", "pybullet", "sapien")
+HANDS = ("allegro", "inspire", "xhand")
+OBJECTS = ("box", "mixer", "waffleiron")
+STATE_FIELDS = (
+    "hand_qpos",
+    "hand_qvel",
+    "object_pos",
+    "object_quat",
+    "object_linvel",
+    "object_angvel",
+    "object_angle",
+    "object_angle_vel",
+)
+
+Maker = Callable[..., SimBackend]
+
+
+def scene(hand: str = "allegro", obj: str = "box", **overrides: object) -> SceneSpec:
+    """A built-in scene, or skip when its assets are not there yet."""
+    try:
+        spec = make_scene(hand, obj, **overrides)
+    except (FileNotFoundError, KeyError, ImportError, ModuleNotFoundError) as e:
+        pytest.skip(f"built-in assets for {hand}/{obj} unavailable: {e}")
+    missing = [str(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf] if not p.is_file()]
+    if missing:
+        pytest.skip(f"asset files missing: {missing}")
+    return spec
+
+
+@pytest.fixture(params=BACKENDS)
+def backend_name(request: pytest.FixtureRequest) -> str:
+    """A backend name whose implementation imports (skip otherwise)."""
+    name = request.param
+    try:
+        backend_class(name)
+    except Exception as e:  # missing simulator or implementation module
+        pytest.skip(f"backend {name!r} unavailable: {type(e).__name__}: {e}")
+    return name
+
+
+@pytest.fixture
+def make(backend_name: str) -> Iterator[Maker]:
+    """Factory ``make(hand, obj, num_envs, **spec_overrides)``; closes every backend it built."""
+    built: list[SimBackend] = []
+
+    def _make(hand: str = "allegro", obj: str = "box", num_envs: int = 1, **overrides: object) -> SimBackend:
+        b = backend_class(backend_name)(scene(hand, obj, **overrides), num_envs)
+        built.append(b)
+        return b
+
+    yield _make
+    for b in built:
+        b.close()
+
+
+@pytest.fixture
+def tol(backend_name: str) -> dict[str, float]:
+    """Tolerances of the backend under test."""
+    return TOLERANCES[backend_name]
+
+
+# ---------------------------------------------------------------------------------- helpers
+def actuated_qpos(b: SimBackend, state: SimState) -> np.ndarray:
+    """(N, A) actuated-joint values taken from a state (targets that hold the current pose)."""
+    idx = [b.hand_joint_names.index(n) for n in b.actuated_joint_names]
+    return state.hand_qpos[:, idx]
+
+
+def set_hand_pose(b: SimBackend, values: dict[str, float], state: SimState | None = None) -> SimState:
+    """Set the given qualified actuated joints (others unchanged), zero hand velocity, targets = pose."""
+    s = (state or b.get_state()).copy()
+    for name, v in values.items():
+        s.hand_qpos[:, b.hand_joint_names.index(name)] = v
+    s.hand_qvel[:] = 0.0
+    b.set_state(s)
+    b.set_joint_targets(actuated_qpos(b, s))
+    return s
+
+
+def hands_away(b: SimBackend, state: SimState | None = None) -> SimState:
+    """Move every hand's wrist well clear of the object and platform (|y| = 0.5 m, z = 0.6 m)."""
+    pose = {}
+    for side in ("left", "right"):
+        if f"{side}/wrist_y" in b.hand_joint_names:
+            pose[f"{side}/wrist_x"] = 0.0
+            pose[f"{side}/wrist_y"] = 0.5 if side == "left" else -0.5
+            pose[f"{side}/wrist_z"] = 0.6
+    return set_hand_pose(b, pose, state)
+
+
+def run(b: SimBackend, steps: int) -> None:
+    """Step ``steps`` control steps, failing on any divergence."""
+    for k in range(steps):
+        bad = b.step()
+        assert bad.shape == (b.num_envs,) and bad.dtype == bool
+        assert not bad.any(), f"diverged at control step {k}: {bad}"
+
+
+def joint(b: SimBackend, state: SimState, name: str) -> np.ndarray:
+    """(N,) values of one qualified hand joint."""
+    return state.hand_qpos[:, b.hand_joint_names.index(name)]
+
+
+# ---------------------------------------------------------------------------------- protocol
+def test_protocol_members(backend_name: str, make: Maker) -> None:
+    """The class carries every protocol method; an instance every member, with consistent shapes."""
+    cls = backend_class(backend_name)
+    for m in ("get_state", "set_state", "set_joint_targets", "step", "link_poses", "contacts", "seed", "close"):
+        assert callable(getattr(cls, m, None)), f"{cls.__name__} lacks method {m}"
+    b = make(num_envs=2)
+    missing = [m for m in PROTOCOL_MEMBERS if not hasattr(b, m)]
+    assert not missing, f"{cls.__name__} instance lacks {missing}"
+    assert isinstance(b, SimBackend)
+    assert b.num_envs == 2
+    a = len(b.actuated_joint_names)
+    assert a == sum(len(h.actuated_joints) for h in b.spec.hands)
+    assert len(b.hand_joint_names) == sum(len(h.all_joints) for h in b.spec.hands)
+    assert b.hand_joint_names[0] == "left/wrist_x"
+    assert np.asarray(b.actuated_limits).shape == (a, 2)
+    assert np.all(b.actuated_limits[:, 0] < b.actuated_limits[:, 1])
+    for h in b.spec.hands:
+        for tip in h.fingertip_links:
+            assert h.qualify(tip) in b.hand_link_names
+    s = b.get_state()
+    assert s.num_envs == 2 and s.hand_qpos.shape == (2, len(b.hand_joint_names))
+    np.testing.assert_allclose(np.linalg.norm(s.object_quat, axis=1), 1.0, atol=1e-9)
+    c = b.contacts()
+    assert isinstance(c, ContactReport)
+    assert c.targets == CONTACT_TARGETS
+    assert c.bodies == tuple(b.hand_link_names) + ("object/bottom", "object/top")
+    assert c.force.shape == c.position.shape == (2, len(c.bodies), len(CONTACT_TARGETS), 3)
+
+
+def test_initial_state_matches_spec(make: Maker) -> None:
+    """Build state = the spec's initial state: object pose, angle, wrist pose, fingers, zero velocity."""
+    b = make(num_envs=2)
+    s = b.get_state()
+    np.testing.assert_allclose(s.object_pos, np.tile(b.spec.initial_object_pos, (2, 1)), atol=1e-9)
+    np.testing.assert_allclose(s.object_quat, np.tile(b.spec.object_quat, (2, 1)), atol=1e-9)
+    np.testing.assert_allclose(s.object_angle, b.spec.object_angle, atol=1e-9)
+    np.testing.assert_allclose(joint(b, s, "right/wrist_y"), -0.15, atol=1e-9)
+    np.testing.assert_allclose(joint(b, s, "left/wrist_z"), 0.25, atol=1e-9)
+    for f in ("hand_qvel", "object_linvel", "object_angvel", "object_angle_vel"):
+        assert np.all(getattr(s, f) == 0.0), f
+
+
+# ---------------------------------------------------------------------------------- state
+def perturbed(b: SimBackend, s: SimState, rng: np.random.Generator) -> SimState:
+    """A different but valid state: joints inside limits, unit quaternions, random velocities."""
+    p = s.copy()
+    n = p.num_envs
+    lim = np.asarray(b.actuated_limits)
+    for k, name in enumerate(b.actuated_joint_names):
+        j = b.hand_joint_names.index(name)
+        lo, hi = max(lim[k, 0], -1.0), min(lim[k, 1], 1.0)
+        p.hand_qpos[:, j] = rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo), n)
+    p.hand_qvel[:] = rng.normal(0.0, 0.1, p.hand_qvel.shape)
+    p.object_pos[:] += rng.normal(0.0, 0.01, (n, 3)) + [0.0, 0.0, 0.05]
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    p.object_quat[:] = np.where(q[:, :1] < 0, -q, q)
+    p.object_linvel[:] = rng.normal(0.0, 0.1, (n, 3))
+    p.object_angvel[:] = rng.normal(0.0, 0.5, (n, 3))
+    lo, hi = b.spec.object.hinge_limits
+    p.object_angle[:] = rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo), n)
+    p.object_angle_vel[:] = rng.normal(0.0, 0.3, n)
+    return p
+
+
+def assert_state_equal(a: SimState, b: SimState, what: str = "") -> None:
+    """Bit-identical states."""
+    for f in STATE_FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.shape == y.shape, f"{what}{f}: shape {x.shape} vs {y.shape}"
+        assert np.array_equal(x, y), f"{what}{f} differs by up to {np.max(np.abs(x - y))}"
+
+
+def test_state_round_trip_exact(make: Maker) -> None:
+    """set_state then get_state returns the very same numbers, for all envs and for a subset."""
+    b = make(num_envs=3)
+    rng = np.random.default_rng(1)
+    run(b, 3)
+    s0 = b.get_state()
+    p = perturbed(b, s0, rng)
+    b.set_state(p)
+    assert_state_equal(b.get_state(), p, "all envs: ")
+
+    ids = np.array([2, 0])
+    q = perturbed(b, p.select(ids), rng)
+    b.set_state(q, env_ids=ids)
+    got = b.get_state()
+    assert_state_equal(got.select(ids), q, "subset: ")
+    assert_state_equal(got.select(np.array([1])), p.select(np.array([1])), "untouched env: ")
+
+
+def test_set_state_moves_links(make: Maker) -> None:
+    """Derived quantities follow set_state at once: link poses reflect the new wrist and object pose."""
+    b = make()
+    s = b.get_state()
+    s.object_pos[0] += [0.03, -0.02, 0.1]
+    s.hand_qpos[0, b.hand_joint_names.index("right/wrist_z")] += 0.07
+    tip = b.spec.hands[-1].qualify(b.spec.hands[-1].fingertip_links[1])
+    before, _ = b.link_poses([tip, "object/bottom"])
+    b.set_state(s)
+    after, quat = b.link_poses([tip, "object/bottom"])
+    np.testing.assert_allclose(after[0, 0] - before[0, 0], [0.0, 0.0, 0.07], atol=1e-9)
+    np.testing.assert_allclose(after[0, 1], s.object_pos[0], atol=1e-9)
+    np.testing.assert_allclose(quat[0, 1], s.object_quat[0], atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------- control
+PD_CASES = [("right/joint_1.0", 0.8), ("right/wrist_yaw", 0.3), ("right/wrist_pitch", -0.3), ("right/wrist_z", 0.05)]
+
+
+@pytest.mark.parametrize("name,delta", PD_CASES, ids=[c[0].split("/")[1] for c in PD_CASES])
+def test_pd_target_reached(make: Maker, tol: dict[str, float], name: str, delta: float) -> None:
+    """A step change of one PD target is reached within tolerance in 2 s (rad, or m for wrist_z)."""
+    b = make()
+    s = hands_away(b)
+    target = actuated_qpos(b, s)
+    k = b.actuated_joint_names.index(name)
+    target[0, k] += delta
+    b.set_joint_targets(target)
+    run(b, int(round(2.0 / b.spec.control_dt)))
+    err = joint(b, b.get_state(), name)[0] - target[0, k]
+    assert abs(err) < tol["pd_reach_rad"], f"{name}: error {err} after 2 s"
+    # the other joints held their pose
+    others = np.delete(actuated_qpos(b, b.get_state())[0] - target[0], k)
+    assert np.max(np.abs(others)) < tol["pd_reach_rad"]
+
+
+def test_joint_limits_hold(make: Maker, tol: dict[str, float]) -> None:
+    """Targets beyond a finger joint's limits leave the joint within limit + margin."""
+    b = make()
+    s = hands_away(b)
+    name = "right/joint_1.0"
+    k = b.actuated_joint_names.index(name)
+    lo, hi = b.actuated_limits[k]
+    for bound, push in ((hi, 1.0), (lo, -1.0)):
+        target = actuated_qpos(b, s)
+        target[0, k] = bound + push
+        b.set_joint_targets(target)
+        worst = bound
+        for _ in range(int(round(1.0 / b.spec.control_dt))):
+            run(b, 1)
+            q = joint(b, b.get_state(), name)[0]
+            worst = max(worst, q) if push > 0 else min(worst, q)
+        assert abs(worst - bound) <= tol["limit_margin_rad"], f"{name} reached {worst}, limit {bound}"
+        assert abs(q - bound) <= tol["limit_margin_rad"], "the joint should rest against its limit"
+
+
+def test_mimic_joints_track(make: Maker, tol: dict[str, float]) -> None:
+    """Inspire mimic joints follow ``multiplier * source + offset`` while the sources move."""
+    b = make("inspire", "box")
+    s = hands_away(b)
+    target = actuated_qpos(b, s)
+    steps = int(round(1.5 / b.spec.control_dt))
+    checked = 0
+    for k in range(steps):
+        frac = min(1.0, k / (steps / 2))
+        for h in b.spec.hands:
+            for m in h.mimic:
+                a = b.actuated_joint_names.index(h.qualify(m.source))
+                lo, hi = b.actuated_limits[a]
+                target[0, a] = lo + (0.1 + 0.6 * frac) * (hi - lo)
+        b.set_joint_targets(target)
+        run(b, 1)
+        st = b.get_state()
+        for h in b.spec.hands:
+            for m in h.mimic:
+                want = m.multiplier * joint(b, st, h.qualify(m.source)) + m.offset
+                err = joint(b, st, h.qualify(m.joint)) - want
+                assert abs(err[0]) < tol["mimic_rad"], f"{h.side}/{m.joint} off by {err[0]} at step {k}"
+                checked += 1
+    assert checked > 0, "the Inspire config should have mimic joints"
+
+
+# ---------------------------------------------------------------------------------- physics
+def test_free_fall(make: Maker, tol: dict[str, float]) -> None:
+    """An object released high above the platform follows z0 - g t²/2 (+ semi-implicit Euler error)."""
+    b = make(object_pos=(0.0, 0.0, 1.0))
+    hands_away(b)
+    g = -b.spec.gravity[2]
+    dt = b.spec.timestep
+    z0 = b.get_state().object_pos[0, 2]
+    steps = int(round(0.2 / b.spec.control_dt))
+    for k in range(1, steps + 1):
+        run(b, 1)
+        s = b.get_state()
+        t = k * b.spec.control_dt
+        err = s.object_pos[0, 2] - (z0 - 0.5 * g * t * t)
+        assert abs(err) <= tol["freefall_extra_m"] + g * dt * t / 2, f"t={t:.3f}: z error {err}"
+        assert abs(s.object_linvel[0, 2] + g * t) <= 0.01 + g * dt, f"t={t:.3f}: vz {s.object_linvel[0, 2]}"
+    np.testing.assert_allclose(s.object_pos[0, :2], 0.0, atol=1e-6)
+    np.testing.assert_allclose(s.object_angvel[0], 0.0, atol=1e-6)
+
+
+def test_resting_object_platform_force(make: Maker, tol: dict[str, float]) -> None:
+    """A settled object pushes on the platform with m·g: summed platform normal force on its parts."""
+    b = make()
+    hands_away(b)
+    run(b, int(round(1.0 / b.spec.control_dt)))
+    forces = []
+    for _ in range(10):
+        run(b, 1)
+        c = b.contacts()
+        col = c.target_index("platform")
+        parts = [c.body_index("object/bottom"), c.body_index("object/top")]
+        forces.append(c.force[0, parts, col].sum(axis=0))
+        pos = c.position[0, c.body_index("object/bottom"), col]
+    f = np.mean(forces, axis=0)
+    mg = sum(b.spec.object.masses) * -b.spec.gravity[2]
+    assert abs(f[2] - mg) <= tol["rest_force_rel"] * mg, f"platform force {f}, m·g = {mg}"
+    assert np.linalg.norm(f[:2]) <= 0.05 * mg, f"resting force should be vertical, got {f}"
+    assert abs(pos[2] - b.spec.platform.top_z) < 0.005, f"contact point {pos} not on the platform top"
+    assert bool(b.spec.platform.contains_xy(pos[:2]))
+    # nothing touches the hands
+    hand_rows = slice(0, len(b.hand_link_names))
+    assert np.all(c.force[0, hand_rows] == 0.0)
+
+
+def _lid_target(b: SimBackend) -> tuple[np.ndarray, float]:
+    """(xy centre, top z) of the lid's upper face in the world, from the top part mesh."""
+    mesh = trimesh.load(b.spec.object.part_meshes[1], force="mesh")
+    pos, quat = b.link_poses(["object/top"])
+    from eadex.math3d import transform_points
+
+    v = transform_points(pos[0, 0], quat[0, 0], np.asarray(mesh.vertices))
+    ztop = float(v[:, 2].max())
+    upper = v[v[:, 2] > ztop - 0.002]
+    return upper[:, :2].mean(axis=0), ztop
+
+
+def test_fingertip_press_on_lid(make: Maker) -> None:
+    """An index fingertip pushed down on the lid: contact on that link vs ``object/top``, force up."""
+    b = make("allegro", "box")
+    s = hands_away(b)
+    hand = b.spec.hands[-1]
+    tips = [hand.qualify(t) for t in hand.fingertip_links]
+    index = hand.qualify(hand.fingertip_links[1])
+    pitch = 1.2
+    # choose the roll that makes the index fingertip the lowest fingertip by the widest margin
+    best: tuple[float, float] = (-np.inf, 0.0)
+    for roll in np.linspace(-0.6, 0.6, 13):
+        s = set_hand_pose(b, {"right/wrist_roll": roll, "right/wrist_pitch": pitch}, s)
+        pos, _ = b.link_poses(tips)
+        z = pos[0, :, 2]
+        margin = float(np.min(np.delete(z, 1)) - z[1])
+        best = max(best, (margin, float(roll)))
+    assert best[0] > 0.01, f"no wrist roll makes {index} the lowest fingertip (margin {best[0]})"
+    s = set_hand_pose(b, {"right/wrist_roll": best[1], "right/wrist_pitch": pitch}, s)
+    xy, ztop = _lid_target(b)
+    tip_pos = b.link_poses([index])[0][0, 0]
+    goal = np.array([xy[0], xy[1], ztop + 0.03])
+    wrist = {f"right/wrist_{a}": joint(b, s, f"right/wrist_{a}")[0] + d for a, d in zip("xyz", goal - tip_pos)}
+    s = set_hand_pose(b, wrist, s)
+    run(b, 10)
+    row, col = b.contacts().body_index(index), CONTACT_TARGETS.index("object/top")
+    target = actuated_qpos(b, s)
+    kz = b.actuated_joint_names.index("right/wrist_z")
+    touched = None
+    for k in range(200):
+        target[0, kz] -= 0.001
+        b.set_joint_targets(target)
+        run(b, 1)
+        if np.linalg.norm(b.contacts().force[0, row, col]) > 0.05:
+            touched = k
+            break
+    assert touched is not None, f"{index} never touched the lid"
+    target[0, kz] -= 0.02  # push 2 cm further down: ~7 N through the wrist PD
+    b.set_joint_targets(target)
+    run(b, 30)
+    c = b.contacts()
+    f = c.force[0, row, col]
+    assert f[2] > 1.0, f"force on the fingertip from the lid should point up, got {f}"
+    assert f[2] > 2.0 * np.linalg.norm(f[:2]), f"normal force should be mostly vertical, got {f}"
+    lid = c.force[0, c.body_index("object/top"), c.target_index("hand")]
+    assert lid[2] < -1.0, f"the lid should be pushed down by the hand, got {lid}"
+    p = c.position[0, row, col]
+    assert abs(p[2] - ztop) < 0.01, f"contact point {p} should lie on the lid top (z={ztop})"
+    assert np.linalg.norm(p - b.link_poses([index])[0][0, 0]) < 0.03
+
+
+# ---------------------------------------------------------------------------------- runs
+def _noisy_run(b: SimBackend, steps: int, seed: int, scale: float) -> list[SimState]:
+    rng = np.random.default_rng(seed)
+    base = actuated_qpos(b, b.get_state())
+    lim = np.asarray(b.actuated_limits)
+    out = []
+    for _ in range(steps):
+        t = np.clip(base + rng.normal(0.0, scale, base.shape), lim[:, 0], lim[:, 1])
+        b.set_joint_targets(t)
+        run(b, 1)
+        out.append(b.get_state())
+    return out
+
+
+def test_same_seed_same_trajectory(make: Maker) -> None:
+    """Two fresh backends, same seed and same (random) actions: bit-identical trajectories."""
+    a, c = make(num_envs=2, seed=7), make(num_envs=2, seed=7)
+    a.seed(3)
+    c.seed(3)
+    ta, tc = _noisy_run(a, 40, 11, 0.05), _noisy_run(c, 40, 11, 0.05)
+    for k, (x, y) in enumerate(zip(ta, tc)):
+        assert_state_equal(x, y, f"step {k}: ")
+    fa, fc = a.contacts(), c.contacts()
+    assert np.array_equal(fa.force, fc.force) and np.array_equal(fa.position, fc.position)
+
+
+@pytest.mark.parametrize("hand", HANDS)
+@pytest.mark.parametrize("obj", OBJECTS)
+def test_every_scene_builds_and_steps(make: Maker, hand: str, obj: str) -> None:
+    """Each hand × object, 4 envs, 200 control steps holding the pose with small noise: no divergence."""
+    b = make(hand, obj, num_envs=4)
+    states = _noisy_run(b, 200, 5, 0.01)
+    s = states[-1]
+    for f in STATE_FIELDS:
+        assert np.all(np.isfinite(getattr(s, f))), f
+    assert np.all(np.abs(s.object_pos[:, 2] - b.spec.initial_object_pos[2]) < 0.05), s.object_pos
+    assert np.all(np.abs(s.hand_qvel) < 50.0)
+
+
+# ---------------------------------------------------------------------------------- misuse
+def test_misuse_errors(make: Maker) -> None:
+    """Clear errors: wrong target/state shapes (naming expected vs got), unknown link, use after close."""
+    b = make(num_envs=2)
+    a = len(b.actuated_joint_names)
+    with pytest.raises(ValueError, match=rf"\(2, {a}\)"):
+        b.set_joint_targets(np.zeros((2, a + 1)))
+    with pytest.raises(ValueError, match=rf"\(1, {a}\)"):
+        b.set_joint_targets(np.zeros((2, a)), env_ids=np.array([1]))
+    bad = b.get_state()
+    bad.object_quat = bad.object_quat[:, :3]
+    with pytest.raises(ValueError, match="object_quat"):
+        b.set_state(bad)
+    with pytest.raises(KeyError, match="no_such_link"):
+        b.link_poses(["right/no_such_link"])
+    b.close()
+    for call in (
+        b.get_state,
+        b.step,
+        b.contacts,
+        lambda: b.set_joint_targets(np.zeros((2, a))),
+        lambda: b.link_poses(["object/top"]),
+        lambda: b.set_state(bad),
+    ):
+        with pytest.raises(RuntimeError):
+            call()
