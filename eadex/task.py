@@ -183,3 +183,29 @@ def rpy_quat(rpy: np.ndarray) -> np.ndarray:
     qy = np.stack([c[..., 1], zeros, s[..., 1], zeros], -1)
     qz = np.stack([c[..., 2], zeros, zeros, s[..., 2]], -1)
     return quat_mul(quat_mul(qx, qy), qz)
+
+
+def hold_demo(hand: str, sides: tuple[str, ...] = ("left", "right"), frames: int = 120, fps: float = 60.0) -> RetargetedDemo:
+    """A static reference: both hands at their neutral pose (:func:`eadex.scene.default_wrist_pose`,
+    fingers at zero clipped to limits), the object resting closed on the platform origin.
+
+    Useful for smoke tests and as a sanity baseline (success is impossible: the lid never opens).
+    """
+    from eadex import hands
+    from eadex.scene import default_wrist_pose
+
+    cols = []
+    for side in sides:
+        cfg = hands.get(hand, side)  # type: ignore[arg-type]
+        cols.append(np.array(default_wrist_pose(side) + (0.0,) * len(cfg.finger_joints)))
+    q = np.concatenate(cols)
+    return RetargetedDemo.from_arrays(
+        hand,
+        np.tile(q, (frames, 1)),
+        np.zeros((frames, 3)),
+        np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1)),
+        np.zeros(frames),
+        fps=fps,
+        sides=sides,
+        name="hold",
+    )

@@ -234,5 +234,30 @@ def test_description_rejects_bad_links_and_chained_mimic() -> None:
     links = tuple(Link(n, good) for n in "abcd")
     with pytest.raises(ValueError, match="joint 'm': mimic source 'k' is itself a mimic"):
         urdfgen.to_urdf(_tiny(chain, links))
-    with pytest.raises(ValueError, match="box, cylinder .* or sphere"):
-        urdfgen.link_from_row("x", (0.01, (0, 0, 0), (1e-6, 1e-6, 1e-6, 0, 0, 0), (("capsule", (0.01, 0.02), (0, 0, 0), (0, 0, 0)),)))
+    capsule = (("capsule", (0.01, 0.02), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),)
+    with pytest.raises(ValueError, match=r"link 'x': expected box .* or sphere .*got capsule"):
+        urdfgen.link_from_row("x", (0.01, (0.0, 0.0, 0.0), (1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0), capsule))
+
+
+@pytest.mark.parametrize("name,side", CASES)
+def test_finger_groups_do_not_overlap_at_rest(name: str, side: str) -> None:
+    """PyBullet: at rest (zero, clipped to limits) no two links of different fingers touch."""
+    pybullet = pytest.importorskip("pybullet")
+    cfg = hands.get(name, side)  # type: ignore[arg-type]
+    cid = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(str(cfg.urdf), useFixedBase=True, physicsClientId=cid)
+        index = {}
+        for i in range(pybullet.getNumJoints(body, physicsClientId=cid)):
+            info = pybullet.getJointInfo(body, i, physicsClientId=cid)
+            index[info[12].decode()] = i
+            if info[2] != pybullet.JOINT_FIXED:
+                pybullet.resetJointState(body, i, float(np.clip(0.0, info[8], info[9])), physicsClientId=cid)
+        fingers = [(link, g) for link, g in cfg.collision_groups.items() if g != "palm"]
+        for k, (a, ga) in enumerate(fingers):
+            for b, gb in fingers[k + 1 :]:
+                if ga != gb:
+                    pts = pybullet.getClosestPoints(body, body, 0.0, index[a], index[b], physicsClientId=cid)
+                    assert not pts, (a, b)
+    finally:
+        pybullet.disconnect(cid)

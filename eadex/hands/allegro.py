@@ -126,7 +126,8 @@ def description(side: Side) -> RobotDesc:
         Collision(Box(size), Origin((c[0], c[1] if k == 0 else s * c[1], c[2])))
         for k, (size, c) in enumerate(_PALM_BOXES)
     )
-    palm = Link(PALM, Inertial(_PALM_MASS, (_PALM_INERTIA,) * 3 + (0.0,) * 3), palm_cols)  # type: ignore[arg-type]
+    i = _PALM_INERTIA
+    palm = Link(PALM, Inertial(_PALM_MASS, (i, i, i, 0.0, 0.0, 0.0)), palm_cols)
     marker = Link("wrist", Inertial(0.001, (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)))
     links: list[Link] = [palm, marker]
     rows: list[JointRow] = [

@@ -4,7 +4,12 @@ A :class:`RobotDesc` is links (inertial + primitive collision shapes: box, cylin
 joints (origin, axis, limits, mimic). :func:`to_urdf` validates it and renders deterministic,
 collision-only URDF text (no ``<visual>``); :func:`write_urdf` saves it atomically.
 :func:`with_wrist` prepends the 6-DoF virtual wrist every hand starts with (see
-:data:`eadex.hands.config.WRIST_JOINTS`).
+:data:`eadex.hands.config.WRIST_JOINTS`): root ``base`` (fixed to the world by the simulator),
+prismatic ``wrist_x/y/z`` (±1 m), revolute ``wrist_roll/pitch/yaw`` (±6.2 rad) through 10 g dummy
+links, then a fixed ``palm_mount`` into the hand's palm link. Each hand module picks the mount
+rotation so that at zero wrist joints its fingers point along world +x and its palm faces −z,
+on both sides; the palm link's origin is the vendor hand base, so wrist joint values are the palm
+origin's world position and ``Rx(roll) Ry(pitch) Rz(yaw)`` times the fixed mount rotation.
 
 ``python -m eadex.hands.urdfgen [--check]`` rewrites (or, with ``--check``, compares) all
 ``assets/hands/{name}_{side}.urdf`` files from the hand modules.
@@ -354,7 +359,8 @@ def with_wrist(
     rot_effort: float,
 ) -> RobotDesc:
     """Prepend root ``base`` + the six wrist joints, then a fixed ``palm_mount`` into ``palm_link``."""
-    dummy = Inertial(WRIST_LINK_MASS, (WRIST_LINK_INERTIA,) * 3 + (0.0,) * 3)  # type: ignore[arg-type]
+    i = WRIST_LINK_INERTIA
+    dummy = Inertial(WRIST_LINK_MASS, (i, i, i, 0.0, 0.0, 0.0))
     names = ["base"] + [f"{j}_link" for j in WRIST_JOINTS]
     wrist_links = [Link(n, dummy) for n in names]
     wrist_joints: list[Joint] = []

@@ -11,7 +11,7 @@ from eadex.objects.importer import import_object, load_object
 from eadex.paths import assets_dir
 
 #: coacd parameters of the committed built-in collision pieces.
-BUILTIN_COACD = CoacdParams(threshold=0.04, preprocess_mode="off", resolution=2000, mcts_iterations=100, seed=0)
+BUILTIN_COACD = CoacdParams(threshold=0.05, preprocess_mode="off", resolution=2000, mcts_iterations=100, seed=0)
 
 
 def names() -> tuple[str, ...]:

@@ -265,6 +265,58 @@ def load_object(folder: str | Path) -> ObjectConfig:
     return read_meta(folder).config()
 
 
+def arctic_hinge(urdf_path: str | Path) -> dict[str, Any]:
+    """Hinge axis/origin, limits and (bottom, top) masses read from an ARCTIC two-link URDF."""
+    import xml.etree.ElementTree as ET
+
+    urdf_path = Path(urdf_path)
+    if not urdf_path.is_file():
+        raise FileNotFoundError(f"ARCTIC URDF not found: {urdf_path}")
+    root = ET.parse(urdf_path).getroot()
+    joints = [j for j in root.iter("joint") if j.get("type") == "revolute"]
+    if len(joints) != 1:
+        raise ValueError(f"{urdf_path}: expected one revolute joint, found {len(joints)}")
+    j = joints[0]
+
+    def floats(el: ET.Element | None, attr: str, default: str) -> list[float]:
+        return [float(x) for x in (el.get(attr, default) if el is not None else default).split()]
+
+    lim = j.find("limit")
+    masses = []
+    for part in PARTS:
+        link = root.find(f"link[@name='{part}']")
+        mass = link.find("inertial/mass") if link is not None else None
+        if mass is None:
+            raise ValueError(f"{urdf_path}: link {part!r} has no <inertial><mass>")
+        masses.append(float(mass.get("value", "nan")))
+    return {
+        "hinge_axis": floats(j.find("axis"), "xyz", "1 0 0"),
+        "hinge_origin": floats(j.find("origin"), "xyz", "0 0 0"),
+        "limits": [float(lim.get("lower", "0")), float(lim.get("upper", "0"))] if lim is not None else [0.0, 0.0],
+        "masses": masses,
+    }
+
+
+def import_arctic(
+    folder: str | Path, out_dir: str | Path, name: str | None = None, coacd_params: CoacdParams | None = None
+) -> ObjectConfig:
+    """Import an ARCTIC object folder (``{bottom,top}_watertight_tiny.obj`` + ``<name>.urdf``), frames kept."""
+    folder = Path(folder)
+    name = name or folder.name
+    h = arctic_hinge(folder / f"{folder.name}.urdf")
+    return import_object(
+        folder / "bottom_watertight_tiny.obj",
+        folder / "top_watertight_tiny.obj",
+        name,
+        h["hinge_axis"],
+        h["hinge_origin"],
+        h["limits"],
+        h["masses"],
+        out_dir,
+        coacd_params,
+    )
+
+
 def check_urdf_meshes(urdf_path: str | Path) -> list[Path]:
     """Paths of all meshes a URDF names; FileNotFoundError listing every missing one."""
     entries = urdf_mesh_files(urdf_path)

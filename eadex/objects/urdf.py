@@ -85,8 +85,11 @@ def inertial_from_mesh(mesh: trimesh.Trimesh, mass: float, what: str = "mesh") -
     m.density = mass / volume
     inertia = np.asarray(m.moment_inertia, dtype=float)
     inertia = (inertia + inertia.T) / 2
+    inertia[np.abs(inertia) < 1e-12 * np.abs(inertia).max()] = 0.0  # round-off of symmetric shapes
     check_inertia(inertia, what)
-    com = tuple(float(x) for x in m.center_mass)
+    com_a = np.asarray(m.center_mass, dtype=float)
+    com_a[np.abs(com_a) < 1e-12] = 0.0
+    com = tuple(float(x) for x in com_a)
     rows = tuple(tuple(float(x) for x in r) for r in inertia)
     return Inertial(float(mass), com, rows)  # type: ignore[arg-type]
 

@@ -5,9 +5,9 @@
   </mujoco>
   <link name="bottom">
     <inertial>
-      <origin xyz="1.301042607e-17 3.469446952e-18 0.02497685169" rpy="0 0 0" />
+      <origin xyz="0 0 0.02497685169" rpy="0 0 0" />
       <mass value="0.964" />
-      <inertia ixx="0.002895525359" ixy="-6.022099146e-20" ixz="-1.267810346e-20" iyy="0.004181454028" iyz="-8.874672425e-20" izz="0.006135563011" />
+      <inertia ixx="0.002895525359" ixy="0" ixz="0" iyy="0.004181454028" iyz="0" izz="0.006135563011" />
     </inertial>
     <collision name="bottom_000">
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -69,48 +69,12 @@
         <mesh filename="collision/bottom_009.obj" scale="1 1 1" />
       </geometry>
     </collision>
-    <collision name="bottom_010">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_010.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
-    <collision name="bottom_011">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_011.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
-    <collision name="bottom_012">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_012.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
-    <collision name="bottom_013">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_013.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
-    <collision name="bottom_014">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_014.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
-    <collision name="bottom_015">
-      <origin xyz="0 0 0" rpy="0 0 0" />
-      <geometry>
-        <mesh filename="collision/bottom_015.obj" scale="1 1 1" />
-      </geometry>
-    </collision>
   </link>
   <link name="top">
     <inertial>
       <origin xyz="-0.0935 0 0.006" rpy="0 0 0" />
       <mass value="0.13" />
-      <inertia ixx="0.0002138933333" ixy="-0" ixz="-1.706880629e-22" iyy="0.0003803908333" iyz="-1.095324468e-21" izz="0.0005911641667" />
+      <inertia ixx="0.0002138933333" ixy="0" ixz="0" iyy="0.0003803908333" iyz="0" izz="0.0005911641667" />
     </inertial>
     <collision name="top_000">
       <origin xyz="0 0 0" rpy="0 0 0" />

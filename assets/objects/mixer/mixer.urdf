@@ -5,9 +5,9 @@
   </mujoco>
   <link name="bottom">
     <inertial>
-      <origin xyz="0.01236098295 2.930183481e-20 0.04433136294" rpy="0 0 0" />
+      <origin xyz="0.01236098295 0 0.04433136294" rpy="0 0 0" />
       <mass value="0.59" />
-      <inertia ixx="0.001025559243" ixy="-3.632900687e-21" ixz="-0.0003564049084" iyy="0.00221551567" iyz="-4.463240666e-21" izz="0.001925022655" />
+      <inertia ixx="0.001025559243" ixy="0" ixz="-0.0003564049084" iyy="0.00221551567" iyz="0" izz="0.001925022655" />
     </inertial>
     <collision name="bottom_000">
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -36,9 +36,9 @@
   </link>
   <link name="top">
     <inertial>
-      <origin xyz="-0.09022026426 -3.469446952e-18 0.02955946793" rpy="0 0 0" />
+      <origin xyz="-0.09022026426 0 0.02955946793" rpy="0 0 0" />
       <mass value="0.183" />
-      <inertia ixx="0.0001553913327" ixy="3.334230039e-20" ixz="-1.997660912e-06" iyy="0.0005493968152" iyz="1.111410013e-20" izz="0.0005875349411" />
+      <inertia ixx="0.0001553913327" ixy="0" ixz="-1.997660912e-06" iyy="0.0005493968152" iyz="0" izz="0.0005875349411" />
     </inertial>
     <collision name="top_000">
       <origin xyz="0 0 0" rpy="0 0 0" />

@@ -5,9 +5,9 @@
   </mujoco>
   <link name="bottom">
     <inertial>
-      <origin xyz="6.938893904e-18 0 0.01" rpy="0 0 0" />
+      <origin xyz="0 0 0.01" rpy="0 0 0" />
       <mass value="1.068" />
-      <inertia ixx="0.0026077" ixy="-5.173544374e-20" ixz="-4.619236048e-21" iyy="0.0020381" iyz="-0" izz="0.0045746" />
+      <inertia ixx="0.0026077" ixy="0" ixz="0" iyy="0.0020381" iyz="0" izz="0.0045746" />
     </inertial>
     <collision name="bottom_000">
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -20,7 +20,7 @@
     <inertial>
       <origin xyz="-0.07840982089 -2.567284203e-12 0.009079200945" rpy="0 0 0" />
       <mass value="0.145" />
-      <inertia ixx="0.0003426620013" ixy="-3.036510593e-14" ixz="9.496890346e-07" iyy="0.0003060177175" iyz="3.575373015e-16" izz="0.0006409884973" />
+      <inertia ixx="0.0003426620013" ixy="-3.036510593e-14" ixz="9.496890346e-07" iyy="0.0003060177175" iyz="0" izz="0.0006409884973" />
     </inertial>
     <collision name="top_000">
       <origin xyz="0 0 0" rpy="0 0 0" />

@@ -1,0 +1,689 @@
+"""PyBullet implementation of :class:`~eadex.backends.base.SimBackend`: one ``p.DIRECT`` client per env.
+
+Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
+
+* One DIRECT client per env (not several envs offset in one client): Bullet's iterative solver
+  stops on a residual summed over the whole world and float rounding depends on the offset, so
+  envs sharing a client would not be independent nor bit-identical; the step cost is dominated by
+  per-env Python calls either way (numbers in ``tests/test_pybullet_backend.py``'s report).
+* Hands: ``loadURDF(useFixedBase=True)`` at the world origin with ``URDF_USE_SELF_COLLISION |
+  ..._EXCLUDE_PARENT`` (parent/child pairs filtered as in MuJoCo) and ``URDF_USE_INERTIA_FROM_FILE``;
+  then ``setCollisionFilterPair`` switches off same-group and finger-vs-palm pairs (every pair of a
+  hand without ``spec.hand_self_collision``). Object: free base, inertia from file, no self collision.
+* PD in physical units (N·m/rad, N/m): every default motor is disabled (``VELOCITY_CONTROL``,
+  force 0, hand, mimic and hinge joints) and each physics step applies ``TORQUE_CONTROL`` torques of
+  a *stable PD* (Tan et al. 2011): ``τ = kp (q* − q − dt q̇) + kv (q̇* − q̇ − dt q̈)`` with ``q̈`` from
+  the joint-space dynamics ``(M + dt (kv + d)) q̈ = …`` (``calculateMassMatrix`` /
+  ``calculateInverseDynamics``), clipped to the force limit. Its static gain is exactly ``kp`` and
+  ``kv`` acts implicitly, like MuJoCo's ``implicitfast`` position actuators; explicit
+  ``kp e − kv q̇`` torques are unstable here (kv·dt/I ≈ 10³ on 5 g phalanges at 1/120 s).
+  URDF joint damping ``d`` of the hand joints is moved into the same implicit solve.
+* Mimic joints (PyBullet ignores ``<mimic>``): a PD with the finger gains towards
+  ``mult · q_src + offset`` (target velocity ``mult · q̇_src``), using the *current* source state.
+* Gravity compensation: ``spec.gravity_compensation · G(q)`` joint torques, ``G`` from
+  ``calculateInverseDynamics(q, 0, 0)`` (the same as MuJoCo's per-body ``gravcomp`` forces at the
+  COMs mapped through the Jacobians), not clipped.
+* Bullet's defaults that MuJoCo lacks are switched off: linear/angular damping 0.04 → 0, sleeping,
+  joint velocity clamp 100 → 1e4. Friction: hands, object, ground 1.0, platform
+  ``spec.platform.friction`` (Bullet multiplies the pair's coefficients; MuJoCo takes the max).
+* Frames: PyBullet's base pose and velocity are those of the base link's inertial (COM) frame,
+  and ``getLinkState``'s link-frame output is single precision; every pose here is computed in
+  double precision from the COM frames and the links' local inertial frames. Quaternions are
+  xyzw at the PyBullet edge and wxyz everywhere else.
+* ``set_state`` rebuilds the env's contact caches (see :meth:`PybulletBackend.set_state`) so the
+  trajectory after it depends only on the state written and the targets.
+* Contacts come from ``getContactPoints`` after the last physics step: ``normalForce`` (index 9)
+  along ``contactNormalOnB`` (index 7, pointing from B to A) acts on A, its opposite on B; the
+  reported point is the midpoint of the two surface points (MuJoCo's contact position).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as p
+
+from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
+from eadex.hands.config import HandConfig
+from eadex.math3d import quat_conj, quat_mul, quat_normalize, quat_to_mat, wxyz_to_xyzw, xyzw_to_wxyz
+from eadex.scene import SceneSpec, default_wrist_pose
+
+#: |q̇| (rad/s or m/s) above which an env counts as exploded (same as the MuJoCo backend)
+MAX_QVEL = 1.0e3
+#: |position| (m) of the object beyond which an env counts as exploded
+MAX_POS = 1.0e3
+HAND_FRICTION = 1.0
+OBJECT_FRICTION = 1.0
+GROUND_FRICTION = 1.0
+_MAX_JOINT_VELOCITY = 1.0e4
+_COL_BOTTOM, _COL_TOP, _COL_PLATFORM, _COL_HAND = 0, 1, 2, 3
+_HAND_FLAGS = p.URDF_USE_INERTIA_FROM_FILE
+_SELF_FLAGS = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+
+
+@dataclass
+class _Frames:
+    """Local inertial frames of some links: link frame = COM frame ∘ inertial⁻¹."""
+
+    com: np.ndarray  # (K, 3) COM position in the link frame
+    quat: np.ndarray  # (K, 4) wxyz orientation of the inertial frame in the link frame
+
+    def link_from_com(self, pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Link-frame poses (…, K, 3/4) from COM-frame poses (wxyz)."""
+        q = quat_mul(quat, quat_conj(self.quat))
+        return pos - np.einsum("...ij,...j->...i", quat_to_mat(q), self.com), q
+
+    def com_from_link(self, pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """COM-frame poses from link-frame poses (wxyz)."""
+        return pos + np.einsum("...ij,...j->...i", quat_to_mat(quat), self.com), quat_mul(quat, self.quat)
+
+
+@dataclass
+class _Hand:
+    """Index maps and gains of one hand (identical in every client)."""
+
+    cfg: HandConfig
+    body: int
+    dof_joints: list[int]  # PyBullet joint index of each movable joint, DoF order
+    state_dof: np.ndarray  # (J,) DoF position of each config joint (``all_joints`` order)
+    act_dof: np.ndarray  # (A,) DoF position of each actuated joint
+    mimic_dof: np.ndarray  # (M,) DoF position of each mimic joint
+    mimic_src: np.ndarray  # (M,) DoF position of its source
+    mimic_mult: np.ndarray
+    mimic_off: np.ndarray
+    kp: np.ndarray  # (n,) per DoF
+    kv: np.ndarray
+    damping: np.ndarray  # (n,) URDF joint damping, applied implicitly by us
+    flim: np.ndarray
+    links: dict[str, int] = field(default_factory=dict)  # unqualified link name -> link index (base -1)
+    collision_links: list[str] = field(default_factory=list)
+
+
+class PybulletBackend:
+    """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring)."""
+
+    def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.spec = spec
+        self.num_envs = int(num_envs)
+        self._closed = False
+        self._clients: list[int] = []
+        self._hands: list[_Hand] = []
+        try:
+            for _ in range(self.num_envs):
+                self._clients.append(self._build_client())
+        except BaseException:
+            self._disconnect_all()
+            raise
+        self._index()
+        self._targets = np.tile(self._init_targets, (self.num_envs, 1))
+        self._diverged = np.zeros(self.num_envs, dtype=bool)
+        self._stale_contacts = np.zeros(self.num_envs, dtype=bool)
+        self._rng = np.random.default_rng(spec.seed)
+        init = self._initial_state()
+        self.set_state(SimState(**{k: np.repeat(v[None], self.num_envs, axis=0) for k, v in init.items()}))
+
+    # ------------------------------------------------------------------ building
+    def _build_client(self) -> int:
+        """Connect a DIRECT client and load ground, platform, hands and object into it."""
+        spec = self.spec
+        c = p.connect(p.DIRECT)
+        if c < 0:
+            raise RuntimeError("pybullet: could not connect a DIRECT client")
+        kw = {"physicsClientId": c}
+        try:
+            p.setPhysicsEngineParameter(
+                fixedTimeStep=spec.timestep, numSubSteps=0, deterministicOverlappingPairs=1, **kw
+            )
+            p.setGravity(*spec.gravity, **kw)
+            plane = p.createCollisionShape(p.GEOM_PLANE, **kw)
+            ground = p.createMultiBody(0.0, plane, **kw)
+            p.changeDynamics(ground, -1, lateralFriction=GROUND_FRICTION, **kw)
+            pl = spec.platform
+            box = p.createCollisionShape(p.GEOM_BOX, halfExtents=[s / 2 for s in pl.size], **kw)
+            platform = p.createMultiBody(
+                0.0, box, basePosition=[pl.center_xy[0], pl.center_xy[1], pl.size[2] / 2], **kw
+            )
+            p.changeDynamics(platform, -1, lateralFriction=pl.friction, **kw)
+            flags = _HAND_FLAGS | (_SELF_FLAGS if spec.hand_self_collision else 0)
+            hands = []
+            for h in spec.hands:
+                if not h.urdf.is_file():
+                    raise FileNotFoundError(f"{h.name}/{h.side}: hand URDF not found: {h.urdf}")
+                try:
+                    b = p.loadURDF(str(h.urdf), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True, flags=flags, **kw)
+                except p.error as e:
+                    raise ValueError(f"pybullet could not load hand URDF {h.urdf}: {e}") from e
+                hands.append(b)
+            ob = spec.object
+            if not ob.urdf.is_file():
+                raise FileNotFoundError(f"object {ob.name!r}: URDF not found: {ob.urdf}")
+            try:
+                obj = p.loadURDF(str(ob.urdf), [0, 0, 1], [0, 0, 0, 1], flags=p.URDF_USE_INERTIA_FROM_FILE, **kw)
+            except p.error as e:
+                raise ValueError(f"pybullet could not load object URDF {ob.urdf}: {e}") from e
+            self._bodies = {"ground": ground, "platform": platform, "object": obj}
+            self._hand_bodies = hands
+            for b, h in zip(hands, spec.hands):
+                self._setup_hand(c, b, h)
+            self._setup_body(c, obj, OBJECT_FRICTION)
+            p.changeDynamics(obj, -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, **kw)
+        except BaseException:
+            p.disconnect(c)
+            raise
+        return c
+
+    @staticmethod
+    def _movable(c: int, body: int) -> list[int]:
+        """Joint indices of the non-fixed joints of ``body``."""
+        return [
+            j
+            for j in range(p.getNumJoints(body, physicsClientId=c))
+            if p.getJointInfo(body, j, physicsClientId=c)[2] != p.JOINT_FIXED
+        ]
+
+    def _setup_body(self, c: int, body: int, friction: float) -> None:
+        """Disable motors, Bullet's damping and velocity clamp; set friction on every link."""
+        kw = {"physicsClientId": c}
+        mov = self._movable(c, body)
+        if mov:
+            p.setJointMotorControlArray(body, mov, p.VELOCITY_CONTROL, forces=[0.0] * len(mov), **kw)
+        for link in range(-1, p.getNumJoints(body, **kw)):
+            p.changeDynamics(
+                body,
+                link,
+                lateralFriction=friction,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                maxJointVelocity=_MAX_JOINT_VELOCITY,
+                **kw,
+            )
+
+    def _setup_hand(self, c: int, body: int, h: HandConfig) -> None:
+        """Motors off, damping moved to the PD, collision filter pairs from the config's groups."""
+        kw = {"physicsClientId": c}
+        self._setup_body(c, body, HAND_FRICTION)
+        for j in self._movable(c, body):
+            p.changeDynamics(body, j, jointDamping=0.0, **kw)
+        links = self._link_names(c, body)
+        coll = [i for i, _ in links if p.getCollisionShapeData(body, i, **kw)]
+        if not self.spec.hand_self_collision:
+            return
+        name = dict(links)
+        palm = h.collision_groups.get(h.palm_link, "palm")
+        group = {i: h.collision_groups.get(name[i], name[i]) for i in coll}
+        for a_i, a in enumerate(coll):
+            for b in coll[a_i + 1 :]:
+                ga, gb = group[a], group[b]
+                if ga == gb or ga == palm or gb == palm:
+                    p.setCollisionFilterPair(body, body, a, b, 0, **kw)
+
+    @staticmethod
+    def _link_names(c: int, body: int) -> list[tuple[int, str]]:
+        """(link index, name) of every link of ``body``, base (-1) first."""
+        out = [(-1, p.getBodyInfo(body, physicsClientId=c)[0].decode())]
+        for j in range(p.getNumJoints(body, physicsClientId=c)):
+            out.append((j, p.getJointInfo(body, j, physicsClientId=c)[12].decode()))
+        return out
+
+    def _index(self) -> None:
+        """Collect joint/link maps, gains, limits and frames from client 0."""
+        c = self._clients[0]
+        kw = {"physicsClientId": c}
+        spec = self.spec
+        jnames: list[str] = []
+        anames: list[str] = []
+        limits: list[tuple[float, float]] = []
+        hand_links: list[str] = []
+        self._link_keys: dict[str, tuple[int, int]] = {}  # qualified link -> (body, link index)
+        frames_com: list[tuple[float, float, float]] = []
+        frames_q: list[np.ndarray] = []
+        self._frame_row: dict[str, int] = {}
+        init_targets: list[float] = []
+        self._init_hand_q: list[np.ndarray] = []
+
+        def add_frame(key: str, body: int, link: int) -> None:
+            d = p.getDynamicsInfo(body, link, **kw)
+            self._frame_row[key] = len(frames_com)
+            frames_com.append(d[3])
+            frames_q.append(xyzw_to_wxyz(np.asarray(d[4])))
+            self._link_keys[key] = (body, link)
+
+        for hi, (h, body) in enumerate(zip(spec.hands, self._hand_bodies)):
+            mov = self._movable(c, body)
+            info = {p.getJointInfo(body, j, **kw)[1].decode(): p.getJointInfo(body, j, **kw) for j in mov}
+            missing = [j for j in h.all_joints if j not in info]
+            if missing:
+                raise ValueError(f"{h.urdf}: joints {missing} of the {h.name} config not in URDF; has {sorted(info)}")
+            extra = [j for j in info if j not in h.all_joints]
+            if extra:
+                raise ValueError(f"{h.urdf}: movable joints {extra} are neither actuated nor mimic in the config")
+            dof_of = {p.getJointInfo(body, j, **kw)[1].decode(): k for k, j in enumerate(mov)}
+            n = len(mov)
+            kp, kv, fl, damp = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+            for jn in h.actuated_joints:
+                g = h.gains_of(jn)
+                kp[dof_of[jn]], kv[dof_of[jn]], fl[dof_of[jn]] = g.kp, g.kv, g.force_limit
+            for m in h.mimic:
+                if m.source not in h.actuated_joints:
+                    raise ValueError(f"{h.name}/{h.side}: mimic {m.joint!r} source {m.source!r} is not actuated")
+                g = h.gains_fingers
+                kp[dof_of[m.joint]], kv[dof_of[m.joint]], fl[dof_of[m.joint]] = g.kp, g.kv, g.force_limit
+            for jn, ji in info.items():
+                damp[dof_of[jn]] = ji[6]
+            ln = self._link_names(c, body)
+            hand = _Hand(
+                cfg=h,
+                body=body,
+                dof_joints=mov,
+                state_dof=np.array([dof_of[j] for j in h.all_joints], dtype=np.int64),
+                act_dof=np.array([dof_of[j] for j in h.actuated_joints], dtype=np.int64),
+                mimic_dof=np.array([dof_of[m.joint] for m in h.mimic], dtype=np.int64),
+                mimic_src=np.array([dof_of[m.source] for m in h.mimic], dtype=np.int64),
+                mimic_mult=np.array([m.multiplier for m in h.mimic], dtype=np.float64),
+                mimic_off=np.array([m.offset for m in h.mimic], dtype=np.float64),
+                kp=kp,
+                kv=kv,
+                damping=damp,
+                flim=fl,
+                links={nm: i for i, nm in ln},
+            )
+            hand.collision_links = [nm for i, nm in ln if p.getCollisionShapeData(body, i, **kw)]
+            self._hands.append(hand)
+            jnames += [h.qualify(j) for j in h.all_joints]
+            anames += [h.qualify(j) for j in h.actuated_joints]
+            lim = []
+            for jn in h.actuated_joints:
+                lo, hi_ = info[jn][8], info[jn][9]
+                lim.append((lo, hi_) if lo <= hi_ else (-np.inf, np.inf))
+            limits += lim
+            hand_links += [h.qualify(nm) for nm in hand.collision_links]
+            for i, nm in ln:
+                add_frame(h.qualify(nm), body, i)
+            q = self._hand_initial_qpos(hi, h, np.asarray(lim))
+            init_targets += list(q)
+            self._init_hand_q.append(q)
+
+        obj = self._bodies["object"]
+        oj = {p.getJointInfo(obj, j, **kw)[1].decode(): j for j in range(p.getNumJoints(obj, **kw))}
+        oln = dict((nm, i) for i, nm in self._link_names(c, obj))
+        if oln.get("bottom") != -1 or "top" not in oln:
+            raise ValueError(f"{spec.object.urdf}: root link 'bottom' and link 'top' expected, got {sorted(oln)}")
+        if spec.object.joint not in oj:
+            raise ValueError(f"{spec.object.urdf}: no joint {spec.object.joint!r}; has {sorted(oj)}")
+        self._hinge = oj[spec.object.joint]
+        self._top = oln["top"]
+        add_frame("object/bottom", obj, -1)
+        add_frame("object/top", obj, self._top)
+        self._frames = _Frames(np.asarray(frames_com, dtype=np.float64), np.asarray(frames_q, dtype=np.float64))
+        self._base_frame = self._frames_of(["object/bottom"])
+
+        self.hand_joint_names = tuple(jnames)
+        self.actuated_joint_names = tuple(anames)
+        self.actuated_limits = np.asarray(limits, dtype=np.float64).reshape(-1, 2)
+        self.hand_link_names = tuple(hand_links)
+        self._init_targets = np.asarray(init_targets, dtype=np.float64)
+        self._act_slices = []
+        off = 0
+        for h in spec.hands:
+            self._act_slices.append(slice(off, off + len(h.actuated_joints)))
+            off += len(h.actuated_joints)
+        self._state_slices = []
+        off = 0
+        for h in spec.hands:
+            self._state_slices.append(slice(off, off + len(h.all_joints)))
+            off += len(h.all_joints)
+
+        # contact maps: (body, link) -> report row / target column
+        self._rows: dict[tuple[int, int], int] = {}
+        self._cols: dict[tuple[int, int], int] = {}
+        for k, nm in enumerate(self.hand_link_names):
+            self._rows[self._link_keys[nm]] = k
+        nh = len(self.hand_link_names)
+        self._rows[(obj, -1)] = nh
+        self._rows[(obj, self._top)] = nh + 1
+        self._cols[(obj, -1)] = _COL_BOTTOM
+        self._cols[(obj, self._top)] = _COL_TOP
+        self._platform = self._bodies["platform"]
+        self._hand_body_set = set(self._hand_bodies)
+
+    def _frames_of(self, names: Sequence[str]) -> _Frames:
+        """The inertial frames of qualified links ``names``."""
+        rows = [self._frame_row[n] for n in names]
+        return _Frames(self._frames.com[rows], self._frames.quat[rows])
+
+    def _hand_initial_qpos(self, i: int, h: HandConfig, limits: np.ndarray) -> np.ndarray:
+        """Initial actuated values of hand ``i``: given, or default wrist + zero fingers clipped."""
+        if self.spec.hand_qpos is not None:
+            return np.asarray(self.spec.hand_qpos[i], dtype=np.float64)
+        q = np.zeros(len(h.actuated_joints))
+        q[:6] = default_wrist_pose(h.side)
+        return np.clip(q, limits[:, 0], limits[:, 1])
+
+    def _initial_state(self) -> dict[str, np.ndarray]:
+        """The spec's initial state of one env (mimic joints = mult · source + offset, zero velocity)."""
+        spec = self.spec
+        hq = []
+        for h, q in zip(spec.hands, self._init_hand_q):
+            vals = dict(zip(h.actuated_joints, q))
+            for m in h.mimic:
+                vals[m.joint] = m.multiplier * vals[m.source] + m.offset
+            hq += [vals[j] for j in h.all_joints]
+        nj = len(hq)
+        return {
+            "hand_qpos": np.asarray(hq, dtype=np.float64),
+            "hand_qvel": np.zeros(nj),
+            "object_pos": np.asarray(spec.initial_object_pos, dtype=np.float64),
+            "object_quat": quat_normalize(np.asarray(spec.object_quat, dtype=np.float64)),
+            "object_linvel": np.zeros(3),
+            "object_angvel": np.zeros(3),
+            "object_angle": np.asarray(spec.object_angle, dtype=np.float64),
+            "object_angle_vel": np.asarray(0.0),
+        }
+
+    # ------------------------------------------------------------------ helpers
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("PybulletBackend is closed")
+
+    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
+        if env_ids is None:
+            return np.arange(self.num_envs)
+        ids = np.asarray(env_ids).reshape(-1)
+        if ids.dtype == bool:
+            if ids.shape != (self.num_envs,):
+                raise ValueError(f"env_ids mask: expected shape ({self.num_envs},), got {ids.shape}")
+            return np.nonzero(ids)[0]
+        if ids.size == 0:
+            return ids.astype(np.int64)
+        if not np.issubdtype(ids.dtype, np.integer):
+            raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
+        if ids.min() < 0 or ids.max() >= self.num_envs:
+            raise IndexError(f"env_ids out of range [0, {self.num_envs}): {ids}")
+        return ids
+
+    @staticmethod
+    def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+        return a
+
+    def _hand_q(self, c: int, hand: _Hand) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) of a hand's DoFs in PyBullet DoF order."""
+        js = p.getJointStates(hand.body, hand.dof_joints, physicsClientId=c)
+        return np.array([s[0] for s in js]), np.array([s[1] for s in js])
+
+    def _object_com(self, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
+        """Object base COM pose (wxyz) and velocity, hinge angle and rate, as PyBullet reports them."""
+        obj = self._bodies["object"]
+        pos, orn = p.getBasePositionAndOrientation(obj, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(obj, physicsClientId=c)
+        a, av = p.getJointState(obj, self._hinge, physicsClientId=c)[:2]
+        return (
+            np.asarray(pos, dtype=np.float64),
+            xyzw_to_wxyz(np.asarray(orn, dtype=np.float64)),
+            np.asarray(lin, dtype=np.float64),
+            np.asarray(ang, dtype=np.float64),
+            float(a),
+            float(av),
+        )
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> SimState:
+        """Current state of every env (bottom-frame pose and origin velocity, world angular velocity)."""
+        self._check_open()
+        n, nj = self.num_envs, len(self.hand_joint_names)
+        hq, hv = np.zeros((n, nj)), np.zeros((n, nj))
+        cp, cq, cl, ca = np.zeros((n, 3)), np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 3))
+        ang, angv = np.zeros(n), np.zeros(n)
+        for e, c in enumerate(self._clients):
+            for hand, sl in zip(self._hands, self._state_slices):
+                q, qd = self._hand_q(c, hand)
+                hq[e, sl], hv[e, sl] = q[hand.state_dof], qd[hand.state_dof]
+            cp[e], cq[e], cl[e], ca[e], ang[e], angv[e] = self._object_com(c)
+        pos, quat = self._base_frame.link_from_com(cp[:, None], cq[:, None])
+        pos, quat = pos[:, 0], quat[:, 0]
+        # v_origin = v_com + ω × (origin − com)
+        lin = cl + np.cross(ca, pos - cp)
+        return SimState(
+            hand_qpos=hq,
+            hand_qvel=hv,
+            object_pos=pos,
+            object_quat=quat,
+            object_linvel=lin,
+            object_angvel=ca,
+            object_angle=ang,
+            object_angle_vel=angv,
+        )
+
+    def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
+        """Write ``state`` into ``env_ids`` (all by default); PD targets are kept.
+
+        A diverged env's client is rebuilt first; otherwise the env's contact caches are dropped
+        (Bullet warm-starts its solver from them), so the trajectory depends only on state and
+        targets. Until the next ``step`` the env's :meth:`contacts` are zero.
+        """
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        k, j = len(ids), len(self.hand_joint_names)
+        hq = self._check_shape("state.hand_qpos", state.hand_qpos, (k, j))
+        hv = self._check_shape("state.hand_qvel", state.hand_qvel, (k, j))
+        pos = self._check_shape("state.object_pos", state.object_pos, (k, 3))
+        quat = self._check_shape("state.object_quat", state.object_quat, (k, 4))
+        lv = self._check_shape("state.object_linvel", state.object_linvel, (k, 3))
+        av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
+        ang = self._check_shape("state.object_angle", state.object_angle, (k,))
+        angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
+        for name, a in (("hand_qpos", hq), ("hand_qvel", hv), ("object_pos", pos), ("object_quat", quat),
+                        ("object_linvel", lv), ("object_angvel", av), ("object_angle", ang),
+                        ("object_angle_vel", angv)):  # fmt: skip
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"state.{name}: non-finite values")
+        if k and np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
+            raise ValueError("state.object_quat: unit quaternions (wxyz) expected")
+        cpos, cquat = self._base_frame.com_from_link(pos[:, None], quat[:, None])
+        cpos, cquat = cpos[:, 0], cquat[:, 0]
+        clin = lv + np.cross(av, cpos - pos)
+        obj = self._bodies["object"]
+        for r, e in enumerate(ids):
+            if self._diverged[e]:
+                p.disconnect(self._clients[e])
+                self._clients[e] = self._build_client()
+                self._diverged[e] = False
+            c = self._clients[e]
+            kw = {"physicsClientId": c}
+            for hand, sl in zip(self._hands, self._state_slices):
+                qs, vs = hq[r, sl], hv[r, sl]
+                for col, d in enumerate(hand.state_dof):
+                    p.resetJointState(hand.body, hand.dof_joints[d], qs[col], vs[col], **kw)
+            p.resetBasePositionAndOrientation(obj, cpos[r].tolist(), wxyz_to_xyzw(cquat[r]).tolist(), **kw)
+            p.resetBaseVelocity(obj, clin[r].tolist(), av[r].tolist(), **kw)
+            p.resetJointState(obj, self._hinge, ang[r], angv[r], **kw)
+            self._reset_contact_cache(c)
+            self._stale_contacts[e] = True
+
+    def _reset_contact_cache(self, c: int) -> None:
+        """Drop the persistent contact manifolds (solver warm start) of client ``c``."""
+        kw = {"physicsClientId": c}
+        # Re-inserting every collision object removes its broadphase pairs and their manifolds.
+        for body in [self._bodies["object"], *self._hand_bodies]:
+            for link in range(-1, p.getNumJoints(body, **kw)):
+                p.setCollisionFilterGroupMask(body, link, -1, -1, **kw)
+
+    def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """PD position targets (N, A) in ``actuated_joint_names`` order (not clipped); mimic joints follow."""
+        self._check_open()
+        ids = self._env_ids(env_ids)
+        t = self._check_shape("targets", targets, (len(ids), len(self.actuated_joint_names)))
+        if not np.all(np.isfinite(t)):
+            raise ValueError("targets: non-finite values")
+        self._targets[ids] = t
+
+    # ------------------------------------------------------------------ stepping
+    def _apply_pd(self, c: int, hand: _Hand, target: np.ndarray) -> None:
+        """Stable-PD + gravity-compensation torques of one hand for the next physics step."""
+        kw = {"physicsClientId": c}
+        dt = self.spec.timestep
+        q, qd = self._hand_q(c, hand)
+        n = len(q)
+        qt = q.copy()
+        vt = np.zeros(n)
+        qt[hand.act_dof] = target
+        if len(hand.mimic_dof):
+            qt[hand.mimic_dof] = hand.mimic_mult * q[hand.mimic_src] + hand.mimic_off
+            vt[hand.mimic_dof] = hand.mimic_mult * qd[hand.mimic_src]
+        zeros = [0.0] * n
+        ql = q.tolist()
+        bias = np.asarray(p.calculateInverseDynamics(hand.body, ql, qd.tolist(), zeros, **kw))
+        comp = self.spec.gravity_compensation
+        tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else 0.0
+        mass = np.asarray(p.calculateMassMatrix(hand.body, ql, **kw))
+        kd = hand.kv + hand.damping
+        rhs = hand.kp * (qt - q - dt * qd) + hand.kv * (vt - qd) - hand.damping * qd + tgc - bias
+        qdd = np.linalg.solve(mass + dt * np.diag(kd), rhs)
+        tau_pd = hand.kp * (qt - q - dt * qd) + hand.kv * (vt - qd - dt * qdd)
+        tau = np.clip(tau_pd, -hand.flim, hand.flim) - hand.damping * (qd + dt * qdd) + tgc
+        p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), **kw)
+
+    def step(self) -> np.ndarray:
+        """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""
+        self._check_open()
+        bad = np.zeros(self.num_envs, dtype=bool)
+        for e, c in enumerate(self._clients):
+            if self._diverged[e]:
+                bad[e] = True
+                continue
+            tgt = self._targets[e]
+            with np.errstate(all="ignore"):
+                try:
+                    for _ in range(self.spec.substeps):
+                        for hand, sl in zip(self._hands, self._act_slices):
+                            self._apply_pd(c, hand, tgt[sl])
+                        p.stepSimulation(physicsClientId=c)
+                    bad[e] = self._exploded(c)
+                except (np.linalg.LinAlgError, p.error):
+                    bad[e] = True
+            self._stale_contacts[e] = False
+        self._diverged |= bad
+        return bad
+
+    def _exploded(self, c: int) -> bool:
+        """Non-finite or exploding state in client ``c``."""
+        pos, quat, lin, ang, a, av = self._object_com(c)
+        vel = [lin, ang, np.array([av])]
+        rest = [pos, quat, np.array([a])]
+        for hand in self._hands:
+            q, qd = self._hand_q(c, hand)
+            rest.append(q)
+            vel.append(qd)
+        v, r = np.concatenate(vel), np.concatenate(rest)
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(r))):
+            return True
+        return bool(np.abs(v).max() > MAX_QVEL or np.abs(pos).max() > MAX_POS)
+
+    # ------------------------------------------------------------------ queries
+    def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
+        self._check_open()
+        names = list(names)
+        for nm in names:
+            if nm not in self._link_keys:
+                raise KeyError(f"unknown link {nm!r}; known links: {sorted(self._link_keys)}")
+        k = len(names)
+        cp, cq = np.zeros((self.num_envs, k, 3)), np.zeros((self.num_envs, k, 4))
+        keys = [self._link_keys[nm] for nm in names]
+        by_body: dict[int, list[tuple[int, int]]] = {}
+        for col, (b, link) in enumerate(keys):
+            by_body.setdefault(b, []).append((col, link))
+        for e, c in enumerate(self._clients):
+            kw = {"physicsClientId": c}
+            for b, cols in by_body.items():
+                links = [link for _, link in cols if link >= 0]
+                states = p.getLinkStates(b, links, computeForwardKinematics=1, **kw) if links else []
+                it = iter(states)
+                for col, link in cols:
+                    if link < 0:
+                        pos, orn = p.getBasePositionAndOrientation(b, **kw)
+                    else:
+                        s = next(it)
+                        pos, orn = s[0], s[1]
+                    cp[e, col] = pos
+                    cq[e, col] = orn
+        return self._frames_of(names).link_from_com(cp, xyzw_to_wxyz(cq))
+
+    def contacts(self) -> ContactReport:
+        """Summed normal contact forces per (env, row body, target) in the world frame (last physics step)."""
+        self._check_open()
+        nb, nt = len(self.hand_link_names) + 2, len(CONTACT_TARGETS)
+        force = np.zeros((self.num_envs, nb, nt, 3))
+        wpos = np.zeros((self.num_envs, nb, nt, 3))
+        wsum = np.zeros((self.num_envs, nb, nt))
+        for e, c in enumerate(self._clients):
+            if self._stale_contacts[e] or self._diverged[e]:
+                continue
+            for cp in p.getContactPoints(physicsClientId=c):
+                fn = cp[9]
+                if fn == 0.0:
+                    continue
+                a, b = (cp[1], cp[3]), (cp[2], cp[4])
+                n = np.asarray(cp[7])
+                mid = 0.5 * (np.asarray(cp[5]) + np.asarray(cp[6]))
+                # force on A is +fn · n (n points from B to A); B gets the opposite
+                for body, other, sgn in ((a, b, 1.0), (b, a, -1.0)):
+                    r = self._rows.get(body)
+                    if r is None:
+                        continue
+                    t = self._target_col(other)
+                    if t < 0:
+                        continue
+                    force[e, r, t] += sgn * fn * n
+                    wpos[e, r, t] += abs(fn) * mid
+                    wsum[e, r, t] += abs(fn)
+        has = wsum > 0
+        wpos[has] /= wsum[has][:, None]
+        return ContactReport(
+            bodies=tuple(self.hand_link_names) + ("object/bottom", "object/top"),
+            targets=CONTACT_TARGETS,
+            force=force,
+            position=wpos,
+        )
+
+    def _target_col(self, key: tuple[int, int]) -> int:
+        """Contact-report column of a (body, link) when it is the target; -1 if none (ground)."""
+        col = self._cols.get(key)
+        if col is not None:
+            return col
+        if key[0] == self._platform:
+            return _COL_PLATFORM
+        if key[0] in self._hand_body_set:
+            return _COL_HAND
+        return -1
+
+    # ------------------------------------------------------------------ lifecycle
+    def seed(self, seed: int) -> None:
+        """Reseed the backend's generator (PyBullet physics itself uses no randomness)."""
+        self._check_open()
+        self._rng = np.random.default_rng(seed)
+
+    def _disconnect_all(self) -> None:
+        for c in self._clients:
+            try:
+                p.disconnect(c)
+            except p.error:
+                pass
+        self._clients = []
+
+    def close(self) -> None:
+        """Disconnect every client; further calls raise RuntimeError."""
+        if self._closed:
+            return
+        self._disconnect_all()
+        self._closed = True
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            self._disconnect_all()

@@ -1,0 +1,114 @@
+"""EaDexEnv on the MuJoCo backend: every task builds and steps; seeds, replay, termination, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from eadex.env import EaDexEnv, EaDexGymEnv
+from eadex.task import ActionMap, TaskConfig, hold_demo
+
+HANDS = ("allegro", "inspire", "xhand")
+OBJECTS = ("box", "mixer", "waffleiron")
+
+
+@pytest.mark.parametrize("hand", HANDS)
+@pytest.mark.parametrize("obj", OBJECTS)
+def test_every_task_builds_and_steps_200_without_nan(hand: str, obj: str) -> None:
+    env = EaDexEnv("mujoco", hand, obj, demo=hold_demo(hand, frames=250), num_envs=4, seed=0)
+    rng = np.random.default_rng(0)
+    obs = env.reset()
+    assert obs.shape == (4, env.obs_dim)
+    for _ in range(200):
+        a = torch.as_tensor(rng.uniform(-0.3, 0.3, (4, env.action_dim)), dtype=torch.float32)
+        obs, rew, term, trunc, info = env.step(a)
+        assert torch.isfinite(obs).all() and torch.isfinite(rew).all()
+        assert not info["diverged"].any()
+    env.close()
+
+
+def _rollout(seed: int, steps: int = 30) -> np.ndarray:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=2, seed=seed)
+    rng = np.random.default_rng(seed)
+    env.reset()
+    out = []
+    for _ in range(steps):
+        obs, *_ = env.step(rng.uniform(-1, 1, (2, env.action_dim)))
+        out.append(obs.numpy())
+    env.close()
+    return np.stack(out)
+
+
+def test_same_seed_same_rollout_bit_for_bit() -> None:
+    a, b = _rollout(3), _rollout(3)
+    assert np.array_equal(a, b)
+
+
+def test_replay_tracks_reference() -> None:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=1, mode="replay")
+    env.reset()
+    for _ in range(40):
+        env.step(np.zeros((1, env.action_dim)))
+    q = env.sim.get_state().hand_qpos[:, env._act_idx]
+    assert np.max(np.abs(q - env.reference(0))) < 0.02
+    env.close()
+
+
+def test_object_off_platform_terminates_without_success() -> None:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=2)
+    env.reset()
+    st = env.sim.get_state()
+    st.object_pos[1] = [0.5, 0.5, 0.02]  # on the ground, far from the platform
+    env.sim.set_state(st)
+    _, _, term, trunc, info = env.step(np.zeros((2, env.action_dim)))
+    assert bool(term[1]) and not bool(term[0])
+    assert list(info["final"]["env_ids"]) == [1]
+    assert not info["final"]["success"][0]
+    # the terminated env was reset to the demo's first frame
+    assert np.allclose(env.sim.get_state().object_pos[1], env.demo.object_pos[0], atol=1e-6)
+
+
+def test_episode_truncates_at_demo_end() -> None:
+    env = EaDexEnv("mujoco", "inspire", "box", demo=hold_demo("inspire", frames=11), num_envs=1)
+    env.reset()
+    dones = []
+    for _ in range(10):
+        _, _, term, trunc, info = env.step(np.zeros((1, env.action_dim)))
+        dones.append(bool(trunc[0]))
+    assert dones[-1] and not any(dones[:-1])
+    assert info["final"]["length"][0] == 10
+    assert not info["final"]["success"][0]  # the lid never opened
+
+
+def test_action_map_round_trip() -> None:
+    names = ("right/wrist_x", "right/wrist_roll", "right/finger")
+    limits = np.array([[-1.0, 1.0], [-6.2, 6.2], [0.0, 1.6]])
+    amap = ActionMap.build(names, limits, TaskConfig())
+    ref = np.array([[0.1, 0.2, 0.8]])
+    a = np.array([[0.5, -0.5, 0.25]])
+    t = amap.targets(a, ref)
+    assert np.allclose(t, [[0.1 + 0.5 * 0.04, 0.2 - 0.5 * 0.3, 0.0 + 0.625 * 1.6]])
+    assert np.allclose(amap.actions(t, ref), a)
+
+
+def test_bad_inputs_give_clear_errors() -> None:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=2)
+    with pytest.raises(ValueError, match="actions: expected shape"):
+        env.step(np.zeros((3, env.action_dim)))
+    env.close()
+    with pytest.raises(ValueError, match="retargeted to 'allegro'"):
+        EaDexEnv("mujoco", "xhand", "box", demo=hold_demo("allegro"))
+    with pytest.raises(KeyError, match="unknown backend"):
+        EaDexEnv("bullet3", "allegro", "box", demo=hold_demo("allegro"))
+    with pytest.raises(ValueError, match="mode"):
+        EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), mode="teleop")  # type: ignore[arg-type]
+
+
+def test_gym_single_env_interface() -> None:
+    env = EaDexGymEnv(backend="mujoco", hand="xhand", object="mixer", demo=hold_demo("xhand"))
+    obs, info = env.reset(seed=1)
+    assert obs.shape == (env.obs_dim,)
+    obs, r, term, trunc, info = env.step(np.zeros(env.action_dim))
+    assert isinstance(r, float) and obs.shape == (env.obs_dim,)
+    env.close()
