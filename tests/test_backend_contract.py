@@ -12,8 +12,8 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 import trimesh
-
 from contract_tolerances import TOLERANCES
+
 from eadex.backends import backend_class
 from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
 from eadex.scene import SceneSpec, make_scene
@@ -38,7 +38,7 @@ Maker = Callable[..., SimBackend]
 def scene(hand: str = "allegro", obj: str = "box", **overrides: object) -> SceneSpec:
     """A built-in scene, or skip when its assets are not there yet."""
     try:
-        spec = make_scene(hand, obj, **overrides)
+        spec = make_scene(hand, obj, ("left", "right"), **overrides)
     except (FileNotFoundError, KeyError, ImportError, ModuleNotFoundError) as e:
         pytest.skip(f"built-in assets for {hand}/{obj} unavailable: {e}")
     missing = [str(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf] if not p.is_file()]
@@ -187,30 +187,34 @@ def perturbed(b: SimBackend, s: SimState, rng: np.random.Generator) -> SimState:
     return p
 
 
-def assert_state_equal(a: SimState, b: SimState, what: str = "") -> None:
-    """Bit-identical states."""
+def assert_state_equal(a: SimState, b: SimState, what: str = "", atol: float = 0.0) -> None:
+    """Bit-identical states (or within ``atol`` where a backend's tolerance entry allows it)."""
     for f in STATE_FIELDS:
         x, y = getattr(a, f), getattr(b, f)
         assert x.shape == y.shape, f"{what}{f}: shape {x.shape} vs {y.shape}"
-        assert np.array_equal(x, y), f"{what}{f} differs by up to {np.max(np.abs(x - y))}"
+        ok = np.array_equal(x, y) if atol == 0.0 else np.allclose(x, y, rtol=0.0, atol=atol)
+        assert ok, f"{what}{f} differs by up to {np.max(np.abs(x - y))}"
 
 
-def test_state_round_trip_exact(make: Maker) -> None:
-    """set_state then get_state returns the very same numbers, for all envs and for a subset."""
+def test_state_round_trip_exact(make: Maker, tol: dict[str, float]) -> None:
+    """set_state then get_state returns the very same numbers, for all envs and for a subset.
+
+    Exact unless the backend's tolerance entry sets ``state_roundtrip_abs`` (with its reason)."""
+    atol = tol.get("state_roundtrip_abs", 0.0)
     b = make(num_envs=3)
     rng = np.random.default_rng(1)
     run(b, 3)
     s0 = b.get_state()
     p = perturbed(b, s0, rng)
     b.set_state(p)
-    assert_state_equal(b.get_state(), p, "all envs: ")
+    assert_state_equal(b.get_state(), p, "all envs: ", atol)
 
     ids = np.array([2, 0])
     q = perturbed(b, p.select(ids), rng)
     b.set_state(q, env_ids=ids)
     got = b.get_state()
-    assert_state_equal(got.select(ids), q, "subset: ")
-    assert_state_equal(got.select(np.array([1])), p.select(np.array([1])), "untouched env: ")
+    assert_state_equal(got.select(ids), q, "subset: ", atol)
+    assert_state_equal(got.select(np.array([1])), p.select(np.array([1])), "untouched env: ", atol)
 
 
 def test_set_state_moves_links(make: Maker) -> None:
@@ -250,12 +254,14 @@ def test_pd_target_reached(make: Maker, tol: dict[str, float], name: str, delta:
 
 
 def test_joint_limits_hold(make: Maker, tol: dict[str, float]) -> None:
-    """Targets beyond a finger joint's limits leave the joint within limit + margin."""
+    """A finger PD target 1 rad beyond a limit: the joint settles within limit + margin and
+    overshoots at most ``limit_overshoot_rad`` on the way in (it arrives at > 10 rad/s)."""
     b = make()
     s = hands_away(b)
     name = "right/joint_1.0"
     k = b.actuated_joint_names.index(name)
     lo, hi = b.actuated_limits[k]
+    overshoot_tol = tol.get("limit_overshoot_rad", 0.1)
     for bound, push in ((hi, 1.0), (lo, -1.0)):
         target = actuated_qpos(b, s)
         target[0, k] = bound + push
@@ -265,8 +271,8 @@ def test_joint_limits_hold(make: Maker, tol: dict[str, float]) -> None:
             run(b, 1)
             q = joint(b, b.get_state(), name)[0]
             worst = max(worst, q) if push > 0 else min(worst, q)
-        assert abs(worst - bound) <= tol["limit_margin_rad"], f"{name} reached {worst}, limit {bound}"
-        assert abs(q - bound) <= tol["limit_margin_rad"], "the joint should rest against its limit"
+        assert abs(q - bound) <= tol["limit_margin_rad"], f"{name} rests at {q}, limit {bound}"
+        assert abs(worst - bound) <= overshoot_tol, f"{name} overshot to {worst}, limit {bound}"
 
 
 def test_mimic_joints_track(make: Maker, tol: dict[str, float]) -> None:
@@ -341,7 +347,7 @@ def test_resting_object_platform_force(make: Maker, tol: dict[str, float]) -> No
 
 def _lid_target(b: SimBackend) -> tuple[np.ndarray, float]:
     """(xy centre, top z) of the lid's upper face in the world, from the top part mesh."""
-    mesh = trimesh.load(b.spec.object.part_meshes[1], force="mesh")
+    mesh: trimesh.Trimesh = trimesh.load(b.spec.object.part_meshes[1], force="mesh")  # type: ignore[assignment]
     pos, quat = b.link_poses(["object/top"])
     from eadex.math3d import transform_points
 

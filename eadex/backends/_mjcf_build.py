@@ -13,10 +13,19 @@ Choices (documented so the other backends can match them):
 * Position actuator per actuated joint: ``kp``/``kv`` from the config (``gainprm[0] = kp``,
   ``biasprm = [0, -kp, -kv]``), force limit = ``forcerange``; the URDF ``effort`` joint
   limit is dropped so the config's force limit is the only one. Control is unclamped.
-* Integrator ``implicitfast``: the actuator damping ``kv`` is integrated implicitly, which keeps
-  the stiff finger PD loops (kp ≈ 20-30 N·m/rad on ~1e-5 kg·m² links) stable at 1/120 s.
+* Integrator ``discrete`` (MuJoCo >= 3.13; ``implicitfast`` on older versions): the constraint
+  solve runs in the metric M + hD + h²K, so the stiff finger PD loops (kp ≈ 20-30 N·m/rad, kv
+  1-2 on ~1e-5 kg·m² links) and the mimic equalities stay stable and consistent at 1/120 s.
+  With ``implicitfast`` the solver ignores the implicit actuator damping and the Inspire
+  mimic chains blow up within a few steps (measured), so no armature is needed or added.
 * Mimic joints: joint equality ``q_mimic = offset + multiplier * q_source`` from the config
-  (the importer's own mimic equalities are dropped and rebuilt from the config table).
+  (the importer's own mimic equalities are dropped and rebuilt from the config table), stiff:
+  ``solref = MIMIC_SOLREF``, ``solimp = MIMIC_SOLIMP`` (tracking error < 1e-3 rad while the
+  source sweeps 60 % of its range in 0.75 s, with the default (0.02, 1) it is ~0.04 rad).
+* Joint limits are stiff: ``solref = LIMIT_SOLREF``, ``solimp = LIMIT_SOLIMP`` on every joint,
+  and ``refsafe`` is disabled (the discrete integrator keeps such rows stable): a finger PD
+  target 1 rad past a limit settles < 1e-3 rad past it and overshoots ~0.04 rad on the way in
+  (default soft limits: 0.36 rad past the limit at rest).
 * Self collision: explicit ``<exclude>`` body pairs: links of one collision group, every finger
   group vs the palm group, and (without ``spec.hand_self_collision``) every pair of one hand.
   Parent/child pairs are filtered by MuJoCo as usual. Hands always collide with each other.
@@ -42,6 +51,11 @@ HAND_FRICTION = (1.0, 0.005, 0.0001)
 OBJECT_FRICTION = (1.0, 0.005, 0.0001)
 #: columns of the contact report, by geom kind
 COL_BOTTOM, COL_TOP, COL_PLATFORM, COL_HAND = 0, 1, 2, 3
+MIMIC_SOLREF = (0.005, 1.0)
+MIMIC_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+LIMIT_SOLREF = (0.002, 1.0)
+LIMIT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+INTEGRATOR = getattr(mujoco.mjtIntegrator, "mjINT_DISCRETE", mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
 
 
 @dataclass
@@ -81,7 +95,8 @@ def load_urdf_spec(path: Path) -> mujoco.MjSpec:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"URDF not found: {path}")
-    text = path.read_text()
+    # an asset's own <mujoco> block (compiler hints) is replaced by ours
+    text = re.sub(r"<mujoco\b[^>]*/>|<mujoco\b.*?</mujoco>", "", path.read_text(), flags=re.DOTALL)
     m = re.search(r"<robot\b[^>]*>", text)
     if m is None:
         raise ValueError(f"{path}: no <robot> element; not a URDF")
@@ -126,7 +141,9 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
     root.compiler.fusestatic = False
     root.option.timestep = spec.timestep
     root.option.gravity = np.asarray(spec.gravity, dtype=np.float64)
-    root.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    root.option.integrator = INTEGRATOR
+    if INTEGRATOR != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+        root.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_REFSAFE
     wb = root.worldbody
     wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=HAND_FRICTION)
     p = spec.platform
@@ -188,7 +205,12 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
             data = np.zeros(len(e.data))
             data[:2] = (mm.offset, mm.multiplier)
             e.data = data
+            e.solref = MIMIC_SOLREF
+            e.solimp = MIMIC_SOLIMP
 
+    for j in root.joints:
+        j.solref_limit = LIMIT_SOLREF
+        j.solimp_limit = LIMIT_SOLIMP
     try:
         model = root.compile()
     except Exception as e:

@@ -29,7 +29,9 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
 * Frames: PyBullet's base pose and velocity are those of the base link's inertial (COM) frame,
   and ``getLinkState``'s link-frame output is single precision; every pose here is computed in
   double precision from the COM frames and the links' local inertial frames. Quaternions are
-  xyzw at the PyBullet edge and wxyz everywhere else.
+  xyzw at the PyBullet edge and wxyz everywhere else. The COM <-> bottom-frame conversion rounds
+  (~1e-17); like the MuJoCo backend, a per-env cache makes an unchanged state round-trip
+  bit-exactly (the values written are returned while PyBullet still holds what they became).
 * ``set_state`` rebuilds the env's contact caches (see :meth:`PybulletBackend.set_state`) so the
   trajectory after it depends only on the state written and the targets.
 * Contacts come from ``getContactPoints`` after the last physics step: ``normalForce`` (index 9)
@@ -122,6 +124,9 @@ class PybulletBackend:
         self._targets = np.tile(self._init_targets, (self.num_envs, 1))
         self._diverged = np.zeros(self.num_envs, dtype=bool)
         self._stale_contacts = np.zeros(self.num_envs, dtype=bool)
+        # per env: (raw COM pose/velocity read back after set_state, the protocol values written)
+        self._frame_cache: list[tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None]
+        self._frame_cache = [None] * self.num_envs
         self._rng = np.random.default_rng(spec.seed)
         init = self._initial_state()
         self.set_state(SimState(**{k: np.repeat(v[None], self.num_envs, axis=0) for k, v in init.items()}))
@@ -449,6 +454,12 @@ class PybulletBackend:
         pos, quat = pos[:, 0], quat[:, 0]
         # v_origin = v_com + ω × (origin − com)
         lin = cl + np.cross(ca, pos - cp)
+        for e in range(n):
+            cache = self._frame_cache[e]
+            if cache is not None and all(
+                np.array_equal(x, y) for x, y in zip(cache[0], (cp[e], cq[e], cl[e], ca[e]))
+            ):
+                pos[e], quat[e], lin[e], ca[e] = cache[1]
         return SimState(
             hand_qpos=hq,
             hand_qvel=hv,
@@ -503,6 +514,8 @@ class PybulletBackend:
             p.resetBasePositionAndOrientation(obj, cpos[r].tolist(), wxyz_to_xyzw(cquat[r]).tolist(), **kw)
             p.resetBaseVelocity(obj, clin[r].tolist(), av[r].tolist(), **kw)
             p.resetJointState(obj, self._hinge, ang[r], angv[r], **kw)
+            raw = self._object_com(c)[:4]
+            self._frame_cache[e] = (raw, (pos[r].copy(), quat[r].copy(), lv[r].copy(), av[r].copy()))
             self._reset_contact_cache(c)
             self._stale_contacts[e] = True
 

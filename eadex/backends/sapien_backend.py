@@ -51,6 +51,8 @@ SOLVER_ITERATIONS: tuple[int, int] = (12, 1)
 #: static = dynamic friction of hand, object and ground shapes (the platform's is in the spec)
 FRICTION = 1.0
 RESTITUTION = 0.0
+#: PhysX "enhanced determinism": measured no effect on set_state replays (see module docstring), so off
+ENHANCED_DETERMINISM = False
 #: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
 MAX_DEPENETRATION_VELOCITY = 1.0
 #: PhysX per-link speed caps (SAPIEN's link defaults, 10 m/s and 50 rad/s, would bite)
@@ -153,7 +155,7 @@ class SapienBackend:
             enable_pcm=True,
             enable_tgs=True,
             enable_ccd=False,
-            enable_enhanced_determinism=False,
+            enable_enhanced_determinism=ENHANCED_DETERMINISM,
             enable_friction_every_iteration=True,
             cpu_workers=0,
         )
@@ -415,10 +417,12 @@ class SapienBackend:
                 v[self._state_idx[h]] = hv[r, s0:s1]
                 art.set_qpos(q)
                 art.set_qvel(v)
+                art.set_qacc(np.zeros(self._dof[h], dtype=np.float32))  # TGS reads the last qacc
             obj = env.obj
             obj.set_root_pose(sapien.Pose(pos[r].astype(np.float32), quat[r].astype(np.float32)))
             obj.set_qpos(np.array([ang[r]], dtype=np.float32))
             obj.set_qvel(np.array([angv[r]], dtype=np.float32))
+            obj.set_qacc(np.zeros(obj.dof, dtype=np.float32))
             # the protocol's velocity is the bottom origin's; PhysX wants the COM's
             p = obj.get_root_pose()
             rc = quat_to_mat(np.asarray(p.q, dtype=np.float64)) @ np.asarray(obj.root.get_cmass_local_pose().p)
@@ -499,34 +503,40 @@ class SapienBackend:
         wpos = np.zeros((self.num_envs, nb, nt, 3))
         wsum = np.zeros((self.num_envs, nb, nt))
         inv_dt = 1.0 / self.spec.timestep
+        cells: list[int] = []  # flat (env, row, col) index per (point, side)
+        signs: list[float] = []
+        imps: list[np.ndarray] = []
+        poss: list[np.ndarray] = []
         for e, env in enumerate(self._envs):
             if not env.contacts_valid:
                 continue
             kinds = env.kinds
+            base = e * nb * nt
             for c in env.scene.get_contacts():
                 b0, b1 = c.bodies
                 r0, c0 = kinds.get(b0.entity.per_scene_id, (-1, -1))
                 r1, c1 = kinds.get(b1.entity.per_scene_id, (-1, -1))
-                if not ((r0 >= 0 and c1 >= 0) or (r1 >= 0 and c0 >= 0)):
-                    continue
-                pts = c.points
-                if not pts:
-                    continue
-                imp = np.array([p.impulse for p in pts], dtype=np.float64) * inv_dt  # on bodies[0]
-                w = np.linalg.norm(imp, axis=1)
-                ws = w.sum()
-                if ws <= 0.0:
-                    continue
-                f = imp.sum(axis=0)
-                wp = w @ np.array([p.position for p in pts], dtype=np.float64)
+                sides = []
                 if r0 >= 0 and c1 >= 0:
-                    force[e, r0, c1] += f
-                    wpos[e, r0, c1] += wp
-                    wsum[e, r0, c1] += ws
+                    sides.append((base + r0 * nt + c1, 1.0))  # the impulse acts on bodies[0]
                 if r1 >= 0 and c0 >= 0:
-                    force[e, r1, c0] -= f
-                    wpos[e, r1, c0] += wp
-                    wsum[e, r1, c0] += ws
+                    sides.append((base + r1 * nt + c0, -1.0))
+                if not sides:
+                    continue
+                for p in c.points:
+                    imp, pos = p.impulse, p.position
+                    for cell, sg in sides:
+                        cells.append(cell)
+                        signs.append(sg)
+                        imps.append(imp)
+                        poss.append(pos)
+        if cells:
+            idx = np.asarray(cells, dtype=np.int64)
+            f = np.asarray(imps, dtype=np.float64) * inv_dt
+            w = np.linalg.norm(f, axis=1)
+            np.add.at(force.reshape(-1, 3), idx, f * np.asarray(signs)[:, None])
+            np.add.at(wpos.reshape(-1, 3), idx, np.asarray(poss, dtype=np.float64) * w[:, None])
+            np.add.at(wsum.reshape(-1), idx, w)
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]
         return ContactReport(bodies=self._bodies, targets=CONTACT_TARGETS, force=force, position=wpos)

@@ -167,7 +167,8 @@ class ManoLayer:
         rmat = axis_angle_to_matrix(aa)  # (B, 16, 3, 3)
         v_shaped = self._v_shaped(shape)
         joints = torch.einsum("jv,bvc->bjc", self.j_regressor, v_shaped)
-        ids = list(range(NUM_VERTICES)) if vertex_ids is None else list(vertex_ids)
+        sub = list(range(NUM_VERTICES)) if vertex_ids is None else list(vertex_ids)
+        ids = sub + self.tips  # skin the fingertips along with the requested vertices
         eye = torch.eye(3, dtype=rot.dtype)
         feat = (rmat[:, 1:] - eye).reshape(b, 135)
         v_posed = v_shaped[:, ids] + torch.einsum("vcp,bp->bvc", self.posedirs[ids], feat)
@@ -185,18 +186,15 @@ class ManoLayer:
         tv = torch.einsum("vj,bjc->bvc", w, at)
         verts = (rv @ v_posed[..., None])[..., 0] + tv + trans[:, None]
         posed_joints = gt + trans[:, None]
-        if vertex_ids is None:
-            tips = verts[:, self.tips]
-        else:
-            tips = self.forward(rot, pose, trans, shape, self.tips).vertices if ids != self.tips else verts
-        return ManoOutput(vertices=verts, keypoints=torch.cat([posed_joints, tips], 1))
+        n = len(sub)
+        return ManoOutput(vertices=verts[:, :n], keypoints=torch.cat([posed_joints, verts[:, n:]], 1))
 
     def keypoints(
         self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor,
         left: torch.Tensor | None = None, shape: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """(B, 21, 3) keypoints only (skins just the 5 tip vertices); ``left`` is ignored (one side)."""
-        return self.forward(rot, pose, trans, shape, self.tips).keypoints
+        return self.forward(rot, pose, trans, shape, []).keypoints
 
 
 class ManoPair:

@@ -112,15 +112,19 @@ def _load_folder(folder: Path) -> list[trimesh.Trimesh]:
         path = folder / f"piece_{i:03d}.obj"
         if not path.is_file():
             raise FileNotFoundError(f"coacd cache {folder}: missing {path.name} (delete the folder to rebuild)")
-        pieces.append(trimesh.load(path, force="mesh", process=False))
+        piece = trimesh.load(path, force="mesh", process=False)
+        if not isinstance(piece, trimesh.Trimesh):
+            raise ValueError(f"coacd cache {path}: not a triangle mesh (delete the folder to rebuild)")
+        pieces.append(piece)
     return pieces
 
 
 def obj_text(mesh: trimesh.Trimesh) -> str:
     """OBJ text of one mesh: vertices and faces only, no header (stable for committed files)."""
+    plain = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)  # no name/metadata lines
     return str(
         trimesh.exchange.obj.export_obj(
-            mesh, include_normals=False, include_color=False, include_texture=False, header=None
+            plain, include_normals=False, include_color=False, include_texture=False, header=None
         )
     )
 
@@ -155,7 +159,8 @@ def decompose(mesh: trimesh.Trimesh, params: CoacdParams | None = None, use_cach
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
-    return Decomposition(tuple(pieces), key, params, version, seconds, False, folder)
+    # return the pieces as stored (OBJ precision), so a fresh run and a cache hit give the same result
+    return Decomposition(tuple(_load_folder(folder)), key, params, version, seconds, False, folder)
 
 
 def hull_volume(pieces: tuple[trimesh.Trimesh, ...] | list[trimesh.Trimesh]) -> float:

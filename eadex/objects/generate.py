@@ -34,7 +34,9 @@ class BuiltinSpec:
 def _box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> trimesh.Trimesh:
     """Axis-aligned box between corners ``lo`` and ``hi``."""
     lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi_a - lo_a, transform=trimesh.transformations.translation_matrix((lo_a + hi_a) / 2))
+    return trimesh.creation.box(
+        extents=hi_a - lo_a, transform=trimesh.transformations.translation_matrix((lo_a + hi_a) / 2)
+    )
 
 
 def _zcyl(center_xy: tuple[float, float], radius: float, z0: float, z1: float, sections: int = 24) -> trimesh.Trimesh:

@@ -58,6 +58,9 @@ class ObjectMeta:
             masses=self.masses,
             part_meshes=self.part_meshes,
             rest_height=self.rest_height,
+            joint=str(self.raw.get("joint", "hinge")),
+            hinge_axis=self.hinge_axis,
+            hinge_origin=self.hinge_origin,
         )
 
     def top_pose(self, angle: float) -> np.ndarray:
@@ -196,7 +199,6 @@ def import_object(
             "pieces": files,
             "mesh_volume": float(mesh.volume),
             "hull_volume": hull_volume(dec.pieces),
-            "seconds": round(dec.seconds, 3),
         }
     coacd_doc = {"params": params.to_dict(), "coacd_version": dec.coacd_version, "parts": coacd_info}
     atomic_write_text(out / "collision" / "coacd.json", json.dumps(coacd_doc, indent=2, sort_keys=True) + "\n")

@@ -129,7 +129,7 @@ def urdf_text(robot: str, links: Sequence[LinkSpec], hinge: HingeSpec) -> str:
     """The URDF document as text."""
     root = ET.Element("robot", name=robot)
     mj = ET.SubElement(root, "mujoco")
-    ET.SubElement(mj, "compiler", **MUJOCO_COMPILER)
+    ET.SubElement(mj, "compiler", attrib=dict(MUJOCO_COMPILER))
     for link in links:
         _link(root, link)
     j = ET.SubElement(root, "joint", name=hinge.name, type="revolute")

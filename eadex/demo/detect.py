@@ -1,0 +1,157 @@
+"""2D/3D hand landmarks with the MediaPipe Hand Landmarker (Tasks API), two hands per image.
+
+Handedness: MediaPipe labels hands as if the image were mirrored (a selfie view). EaDex's cameras
+(RealSense, ordinary photos) are *not* mirrored, so by default (``mirrored=False``) the label is
+swapped: ``handedness`` is the person's anatomical hand for a non-mirrored image. Pass
+``mirrored=True`` for selfie-style, horizontally flipped input to keep MediaPipe's label.
+``tests/test_demo_detect.py`` checks the label against the hand's 3D chirality.
+
+Model resolution (:func:`resolve_model`): argument → env ``EADEX_HAND_MODEL`` → cache
+``cache_dir()/models/hand_landmarker.task`` → download from the official URL (atomically, into
+the cache) when online → otherwise a clear error listing where it looked.
+"""
+
+from __future__ import annotations
+
+import os
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from eadex.io import atomic_write_bytes
+from eadex.paths import cache_dir
+
+MODEL_URL = (
+    "https://storage.googleapis.com/mediapipe-models/hand_landmarker/hand_landmarker/float16/latest/"
+    "hand_landmarker.task"
+)
+MODEL_ENV = "EADEX_HAND_MODEL"
+
+
+def resolve_model(path: str | os.PathLike[str] | None = None, download: bool = True, timeout_s: float = 20.0) -> Path:
+    """Path of ``hand_landmarker.task``: argument, env EADEX_HAND_MODEL, cache, else download into the cache."""
+    looked: list[str] = []
+    for cand, why in ((path, "argument"), (os.environ.get(MODEL_ENV), f"env {MODEL_ENV}")):
+        if cand:
+            p = Path(cand)
+            if p.is_file():
+                return p
+            if why == "argument":
+                raise FileNotFoundError(f"hand landmarker model not found: {p} (given as argument)")
+            looked.append(f"{p} ({why})")
+    cached = cache_dir() / "models" / "hand_landmarker.task"
+    if cached.is_file():
+        return cached
+    looked.append(f"{cached} (cache)")
+    if download:
+        try:
+            with urllib.request.urlopen(MODEL_URL, timeout=timeout_s) as r:
+                data = r.read()
+            if len(data) < 1_000_000:
+                raise OSError(f"download too small ({len(data)} bytes)")
+            atomic_write_bytes(cached, data)
+            return cached
+        except OSError as e:
+            looked.append(f"{MODEL_URL} (download failed: {e})")
+    raise FileNotFoundError("MediaPipe hand landmarker model not found; looked in: " + "; ".join(looked)
+                            + f". Pass --model PATH or set {MODEL_ENV}.")
+
+
+@dataclass(frozen=True)
+class HandDetection:
+    """One detected hand: anatomical handedness, score, pixel landmarks (21, 2), world landmarks (21, 3) m.
+
+    Landmarks are in MediaPipe order; ``landmarks_norm`` (21, 3) keeps MediaPipe's normalised
+    x, y in [0, 1] and relative z.
+    """
+
+    handedness: Literal["left", "right"]
+    score: float
+    landmarks_px: np.ndarray
+    landmarks_norm: np.ndarray
+    world_landmarks_m: np.ndarray
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict (``handedness``, ``score``, ``landmarks_px``, ``world_landmarks_m``)."""
+        return {"handedness": self.handedness, "score": round(self.score, 4),
+                "landmarks_px": np.round(self.landmarks_px, 2).tolist(),
+                "world_landmarks_m": np.round(self.world_landmarks_m, 5).tolist()}
+
+
+class HandDetector:
+    """MediaPipe Hand Landmarker wrapper: ``mode='image'`` for stills, ``'video'`` for streams."""
+
+    def __init__(
+        self,
+        model: str | os.PathLike[str] | None = None,
+        mode: Literal["image", "video"] = "image",
+        num_hands: int = 2,
+        min_confidence: float = 0.5,
+        mirrored: bool = False,
+    ) -> None:
+        from mediapipe.tasks.python.core.base_options import BaseOptions
+        from mediapipe.tasks.python.vision import HandLandmarker, HandLandmarkerOptions, RunningMode
+
+        if mode not in ("image", "video"):
+            raise ValueError(f"mode must be 'image' or 'video', got {mode!r}")
+        self.model_path = resolve_model(model)
+        self.mode, self.mirrored = mode, mirrored
+        opts = HandLandmarkerOptions(
+            base_options=BaseOptions(model_asset_path=str(self.model_path)),
+            running_mode=RunningMode.IMAGE if mode == "image" else RunningMode.VIDEO,
+            num_hands=num_hands, min_hand_detection_confidence=min_confidence,
+            min_hand_presence_confidence=min_confidence, min_tracking_confidence=min_confidence,
+        )
+        self._lm = HandLandmarker.create_from_options(opts)
+        self._last_ms = -1
+
+    def detect(self, rgb: np.ndarray, timestamp_s: float | None = None) -> list[HandDetection]:
+        """Detect up to ``num_hands`` hands in an RGB uint8 (H, W, 3) image (video mode needs a timestamp)."""
+        import mediapipe as mp
+
+        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"expected an RGB uint8 (H, W, 3) image, got {rgb.dtype} {rgb.shape}")
+        image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
+        if self.mode == "image":
+            res = self._lm.detect(image)
+        else:
+            if timestamp_s is None:
+                raise ValueError("video mode needs timestamp_s for every frame")
+            ms = max(int(round(timestamp_s * 1000)), self._last_ms + 1)  # strictly increasing
+            self._last_ms = ms
+            res = self._lm.detect_for_video(image, ms)
+        h, w = rgb.shape[:2]
+        out = []
+        for lms, wlms, cats in zip(res.hand_landmarks, res.hand_world_landmarks, res.handedness, strict=True):
+            norm = np.array([[p.x, p.y, p.z] for p in lms], np.float64)
+            world = np.array([[p.x, p.y, p.z] for p in wlms], np.float64)
+            label = cats[0].category_name.lower()
+            if not self.mirrored:
+                label = "left" if label == "right" else "right"
+            out.append(HandDetection(handedness=label, score=float(cats[0].score),  # type: ignore[arg-type]
+                                     landmarks_px=norm[:, :2] * np.array([w, h]), landmarks_norm=norm,
+                                     world_landmarks_m=world))
+        return out
+
+    def close(self) -> None:
+        """Release the MediaPipe graph."""
+        self._lm.close()
+
+    def __enter__(self) -> HandDetector:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def load_rgb(path: str | os.PathLike[str]) -> np.ndarray:
+    """Read an image file as RGB uint8 (H, W, 3)."""
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise FileNotFoundError(f"cannot read image: {path}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

@@ -1,0 +1,246 @@
+"""Motion retargeting of human keypoints (MANO order) to a robot hand, both sides, batched in torch.
+
+Wrist: the robot wrist pose comes from the human hand's palm frame through a fixed per-hand
+alignment. Both hands get a *knuckle frame* from the same keypoints — origin at the centroid of
+the index, middle and ring knuckles (MANO 1, 4, 10), x distal (wrist → middle knuckle), y volar
+(out of the palm), z = x × y — computed for the human per frame (:func:`palm_frame`) and for the
+robot once at its neutral finger pose. The robot frame is rotated onto the human one and placed so
+that scaling by ``s`` (the hand's ``retarget_scale``) fixes a *grasp anchor* point ``g`` in front
+of the human palm (:data:`ALIGNMENT`): robot knuckles at ``g + s (m_h − g)``, robot keypoint
+targets at ``g + s (h_k − g)``. So a larger robot hand keeps its fingertips near the human's in a
+grasp instead of overshooting them, and palm-length mismatch does not enter the finger fit.
+
+Fingers: all frames in one batched solve over the actuated finger joints (mimic expanded by the
+URDF), minimising a Huber loss (δ = 0.02 m) on keypoint-position errors (tips weighted 1, other
+keypoints 0.3) plus ``4e-3 ‖q_t − q_{t−1}‖²`` coupling consecutive frames; Adam with projection
+onto the joint limits after every step (so violations are impossible), initialised at the neutral
+pose and refined with a decaying learning rate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import torch
+
+from eadex.demo.kinematics import Kinematics
+from eadex.hands.config import HandConfig, Side
+from eadex.math3d import mat_to_rpy
+
+#: MANO keypoints of the index, middle and ring knuckles (present on every robot hand).
+KNUCKLES: tuple[int, int, int] = (1, 4, 10)
+TIPS_MANO: tuple[int, ...] = (16, 17, 18, 19, 20)
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """Per-hand wrist alignment: grasp anchor (m) in the human knuckle frame, extra rotation (rpy, rad)."""
+
+    anchor: tuple[float, float, float] = (0.05, 0.03, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    scale: float | None = None  # None: the hand config's retarget_scale
+
+
+#: Per-hand alignment table (the robot knuckle frame itself is computed from the URDF).
+ALIGNMENT: dict[str, Alignment] = {
+    "allegro": Alignment(),
+    "inspire": Alignment(),
+    "xhand": Alignment(),
+}
+
+
+@dataclass(frozen=True)
+class RetargetOptions:
+    """Optimiser settings of the finger solve."""
+
+    huber_delta: float = 0.02
+    smooth_weight: float = 4e-3
+    tip_weight: float = 1.0
+    joint_weight: float = 0.3
+    iters: int = 150
+    lr: float = 0.08
+    lr_final: float = 0.005
+
+
+def continuous_rpy(r: np.ndarray) -> np.ndarray:
+    """Wrist angles (T, 3) of rotations (T, 3, 3), choosing per frame the Euler branch and 2π turn nearest
+    the previous frame (the X-Y-Z chain has two solutions per rotation), so the track has no jumps."""
+    a = mat_to_rpy(r)
+    b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], 1)
+    wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
+    a, b = wrap(a), wrap(b)
+    out = np.empty_like(a)
+    prev = a[0] if abs(a[0, 1]) <= abs(b[0, 1]) else b[0]
+    for t in range(len(a)):
+        best, dist = prev, np.inf
+        for c in (a[t], b[t]):
+            c = c + 2 * np.pi * np.round((prev - c) / (2 * np.pi))
+            d = float(np.sum((c - prev) ** 2))
+            if d < dist:
+                best, dist = c, d
+        out[t] = prev = best
+    return out
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def palm_frame(kp: np.ndarray, side: Side) -> tuple[np.ndarray, np.ndarray]:
+    """Knuckle frame of (..., 21, 3) MANO-order keypoints: rotations (..., 3, 3) (columns x, y, z), origins (..., 3)."""
+    kp = np.asarray(kp, dtype=np.float64)
+    origin = kp[..., list(KNUCKLES), :].mean(-2)
+    x = _normalize(kp[..., 4, :] - kp[..., 0, :])
+    n = np.cross(kp[..., 1, :] - kp[..., 0, :], kp[..., 10, :] - kp[..., 0, :])
+    if side == "left":
+        n = -n
+    y = _normalize(n - np.sum(n * x, -1, keepdims=True) * x)
+    z = np.cross(x, y)
+    return np.stack([x, y, z], -1), origin
+
+
+@dataclass
+class HandModel:
+    """One robot hand side prepared for retargeting (kinematics, keypoint maps, knuckle frame)."""
+
+    cfg: HandConfig
+    kin: Kinematics
+    kp_links: tuple[str, ...]  # finger keypoint links (wrist keypoint excluded)
+    kp_mano: tuple[int, ...]
+    kp_weight: np.ndarray
+    tip_rows: np.ndarray  # rows of kp_links that are fingertips
+    tip_mano: tuple[int, ...]
+    frame_r: np.ndarray  # (3, 3) robot knuckle frame in the wrist (palm-mount) frame
+    frame_o: np.ndarray  # (3,)
+    neutral: np.ndarray  # (F,) finger joints at the neutral pose
+    alignment: Alignment = field(default_factory=Alignment)
+
+    @property
+    def scale(self) -> float:
+        """Robot / human length ratio used for the keypoint targets."""
+        return self.alignment.scale if self.alignment.scale is not None else self.cfg.retarget_scale
+
+    @property
+    def finger_lower(self) -> np.ndarray:
+        """(F,) lower limits of the finger joints."""
+        return self.kin.lower[6:]
+
+    @property
+    def finger_upper(self) -> np.ndarray:
+        """(F,) upper limits of the finger joints."""
+        return self.kin.upper[6:]
+
+
+@lru_cache(maxsize=16)
+def hand_model(name: str, side: Side) -> HandModel:
+    """The (cached) :class:`HandModel` of built-in hand ``name`` on ``side``."""
+    from eadex import hands
+
+    return build_hand_model(hands.get(name, side), ALIGNMENT.get(name, Alignment()))
+
+
+def build_hand_model(cfg: HandConfig, alignment: Alignment | None = None) -> HandModel:
+    """Prepare a hand config: URDF kinematics, keypoint rows and its knuckle frame at the neutral pose."""
+    kin = Kinematics.from_urdf(cfg.urdf, cfg.actuated_joints)
+    mano_of = dict(zip(cfg.keypoint_links, cfg.keypoint_mano))
+    missing = [m for m in (0, *KNUCKLES) if m not in mano_of.values()]
+    if missing:
+        raise ValueError(f"{cfg.name}/{cfg.side}: keypoint_mano lacks MANO ids {missing} needed for the palm frame")
+    links = tuple(lk for lk, m in mano_of.items() if m != 0)
+    mano = tuple(mano_of[lk] for lk in links)
+    weight = np.array([1.0 if m in TIPS_MANO else RetargetOptions.joint_weight for m in mano])
+    tips = np.array([i for i, m in enumerate(mano) if m in TIPS_MANO])
+    neutral = np.clip(np.zeros(len(cfg.finger_joints)), kin.lower[6:], kin.upper[6:])
+    q0 = torch.as_tensor(np.concatenate([np.zeros(6), neutral]))[None]
+    p, _ = kin.fk(q0, cfg.keypoint_links)
+    kp = np.zeros((21, 3))
+    for lk, pt in zip(cfg.keypoint_links, p[0].numpy()):
+        kp[mano_of[lk]] = pt
+    r, o = palm_frame(kp, cfg.side)
+    return HandModel(cfg, kin, links, mano, weight, tips, tuple(mano[i] for i in tips), r, o, neutral,
+                     alignment or Alignment())
+
+
+def wrist_and_targets(model: HandModel, human: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Robot wrist joints (T, 6) and keypoint targets (T, K, 3) for human keypoints (T, 21, 3)."""
+    human = np.asarray(human, dtype=np.float64)
+    r_h, m_h = palm_frame(human, model.cfg.side)
+    from eadex.math3d import rpy_to_mat
+
+    extra = rpy_to_mat(np.asarray(model.alignment.rpy))
+    r_w = r_h @ extra @ model.frame_r.T  # world <- wrist frame
+    s = model.scale
+    anchor = np.einsum("tij,j->ti", r_h, np.asarray(model.alignment.anchor))
+    m_t = m_h + (1.0 - s) * anchor
+    p_w = m_t - np.einsum("tij,j->ti", r_w, model.frame_o)
+    rpy = continuous_rpy(r_w)
+    targets = m_t[:, None] + s * (human[:, list(model.kp_mano)] - m_h[:, None])
+    return np.concatenate([p_w, rpy], 1), targets
+
+
+def _huber(d: torch.Tensor, delta: float) -> torch.Tensor:
+    return torch.where(d < delta, 0.5 * d * d, delta * (d - 0.5 * delta))
+
+
+def solve_fingers(
+    model: HandModel,
+    wrist: np.ndarray,
+    targets: np.ndarray,
+    opts: RetargetOptions | None = None,
+    init: np.ndarray | None = None,
+) -> np.ndarray:
+    """Finger joints (T, F) minimising the Huber keypoint loss + temporal term, within the limits."""
+    opts = opts or RetargetOptions()
+    t_len = wrist.shape[0]
+    lo = torch.as_tensor(model.finger_lower)
+    hi = torch.as_tensor(model.finger_upper)
+    q0 = np.tile(model.neutral, (t_len, 1)) if init is None else np.asarray(init, np.float64)
+    q = torch.tensor(np.clip(q0, model.finger_lower, model.finger_upper), requires_grad=True)
+    w_t = torch.as_tensor(wrist)
+    tgt = torch.as_tensor(targets)
+    wk = torch.as_tensor(np.where(np.isin(np.arange(len(model.kp_links)), model.tip_rows),
+                                  opts.tip_weight, opts.joint_weight))
+    opt = torch.optim.Adam([q], lr=opts.lr)
+    gamma = (opts.lr_final / opts.lr) ** (1.0 / max(1, opts.iters))
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma)
+    for _ in range(opts.iters):
+        opt.zero_grad()
+        p, _ = model.kin.fk(torch.cat([w_t, q], 1), model.kp_links)
+        d = torch.linalg.norm(p - tgt, dim=-1)
+        loss = (_huber(d, opts.huber_delta) * wk).sum()
+        if t_len > 1:
+            loss = loss + opts.smooth_weight * ((q[1:] - q[:-1]) ** 2).sum()
+        loss.backward()
+        opt.step()
+        sched.step()
+        with torch.no_grad():
+            q.copy_(torch.maximum(torch.minimum(q, hi), lo))
+    return q.detach().numpy()
+
+
+@dataclass(frozen=True)
+class SideResult:
+    """Retargeting of one side: actuated joints, keypoints, targets and timing."""
+
+    side: Side
+    qpos: np.ndarray  # (T, 6 + F) wrist then fingers
+    keypoints: np.ndarray  # (T, len(cfg.keypoint_links), 3) robot keypoint links
+    targets: np.ndarray  # (T, K, 3) scaled human targets for the finger keypoints
+    tip_error: np.ndarray  # (T, n_tips) m
+    seconds: float
+
+
+def retarget_side(model: HandModel, human: np.ndarray, opts: RetargetOptions | None = None) -> SideResult:
+    """Retarget one side's human keypoints (T, 21, 3) to ``model``."""
+    t0 = time.perf_counter()
+    wrist, targets = wrist_and_targets(model, human)
+    fingers = solve_fingers(model, wrist, targets, opts)
+    q = np.concatenate([wrist, fingers], 1)
+    with torch.no_grad():
+        p, _ = model.kin.fk(torch.as_tensor(q), model.cfg.keypoint_links)
+        pk, _ = model.kin.fk(torch.as_tensor(q), model.kp_links)
+    err = np.linalg.norm(pk.numpy()[:, model.tip_rows] - targets[:, model.tip_rows], axis=-1)
+    return SideResult(model.cfg.side, q, p.numpy(), targets, err, time.perf_counter() - t0)
