@@ -17,7 +17,7 @@ frame of every env after this step, before any auto-reset (for metrics such as A
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -93,6 +93,10 @@ class EaDexEnv:
         )
         if self.cfg.align_demo_to_platform:
             demo = align_demo(demo, self.spec.platform, self.spec.object.rest_height, wrist_cols)
+        lim = self.sim.actuated_limits
+        clipped = np.clip(demo.qpos, lim[:, 0], lim[:, 1])
+        if not np.array_equal(clipped, demo.qpos):  # a reference outside the joint limits is unreachable
+            demo = replace(demo, qpos=clipped, meta={**demo.meta, "clipped_to_limits": True})
         self.demo = demo
         self.max_episode_steps = int(self.cfg.max_episode_steps or (demo.num_frames - 1))
         if self.max_episode_steps < 1:

@@ -187,7 +187,8 @@ def rpy_quat(rpy: np.ndarray) -> np.ndarray:
 
 def hold_demo(hand: str, sides: tuple[str, ...] = ("left", "right"), frames: int = 120, fps: float = 60.0) -> RetargetedDemo:
     """A static reference: both hands at their neutral pose (:func:`eadex.scene.default_wrist_pose`,
-    fingers at zero clipped to limits), the object resting closed on the platform origin.
+    fingers at zero — the env clips references to the joint limits), the object resting closed on the
+    platform origin.
 
     Useful for smoke tests and as a sanity baseline (success is impossible: the lid never opens).
     """

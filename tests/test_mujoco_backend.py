@@ -346,3 +346,26 @@ def test_single_hand_scene(tiny_spec: SceneSpec) -> None:
     assert b.hand_joint_names[0] == "right/wrist_x" and len(b.actuated_joint_names) == 7
     assert not b.step().any()
     b.close()
+
+
+def test_queries_are_current_and_trajectory_neutral(tiny_spec: SceneSpec) -> None:
+    """link_poses/contacts after a step describe the new state, and calling them changes nothing."""
+    a, b = MujocoBackend(tiny_spec, 2), MujocoBackend(tiny_spec, 2)
+    targets = a.get_state().hand_qpos[:, [a.hand_joint_names.index(n) for n in a.actuated_joint_names]] + 0.1
+    a.set_joint_targets(targets)
+    b.set_joint_targets(targets)
+    names = ["right/tip", "left/palm", "object/top"]
+    for _ in range(15):
+        a.step()
+        b.step()
+        pos, quat = a.link_poses(names)
+        a.contacts()
+    np.testing.assert_array_equal(a.get_state().hand_qpos, b.get_state().hand_qpos)
+    np.testing.assert_array_equal(a.get_state().object_pos, b.get_state().object_pos)
+    fresh = MujocoBackend(tiny_spec, 2)
+    fresh.set_state(a.get_state())
+    fpos, fquat = fresh.link_poses(names)
+    np.testing.assert_allclose(pos, fpos, atol=1e-12)
+    np.testing.assert_allclose(quat, fquat, atol=1e-12)
+    for x in (a, b, fresh):
+        x.close()

@@ -118,7 +118,8 @@ def assets(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"fingers": d / "hand_fingers.urdf", "palm": d / "hand_palm.urdf", "box": d / "box.urdf"}
 
 
-def _hand(assets: dict[str, Path], fingers: bool = True, **gains: PDGains) -> HandConfig:
+def _hand(assets: dict[str, Path], with_fingers: bool = True, **gains: PDGains) -> HandConfig:
+    fingers = with_fingers
     groups = {"palm": "palm"}
     if fingers:
         groups.update({"f_prox": "index", "f_dist": "index", "f_tip": "index", "t_prox": "thumb"})
@@ -269,6 +270,7 @@ def test_mimic_joint_follows_source(assets: dict[str, Path]) -> None:
     b = SapienBackend(_spec(assets), 2)
     t = b._targets.copy()
     t[:, 6] = [0.8, 1.2]
+    t[:, 7] = 1.2  # thumb swung away from the index finger
     b.set_joint_targets(t)
     _run(b, 120)
     s = b.get_state()

@@ -5,6 +5,9 @@ releases the GIL). Free-joint angular velocity is body-local in MuJoCo and world
 protocol; it is converted both ways (an unchanged value round-trips bit-exactly through a
 per-env cache). ``set_state`` resets each written env's MjData first (warm start, time, garbage
 of a diverged env) and keeps its PD targets, so a trajectory depends only on state and actions.
+``mj_step`` leaves poses and contacts one substep behind the new qpos; ``link_poses`` and
+``contacts`` run ``mj_forward`` first (lazily, once per step, threaded; it does not change the
+trajectory since the next ``mj_step`` recomputes everything from qpos/qvel).
 
 Divergence (``step`` mask): MuJoCo's own bad-qpos/qvel/qacc warnings during the step (MuJoCo
 then resets that env's data itself), any non-finite value, or ``|qvel| > MAX_QVEL``.
@@ -13,13 +16,13 @@ then resets that env's data itself), any non-finite value, or ``|qvel| > MAX_QVE
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import numpy as np
 
-from eadex.backends._mjcf_build import COL_HAND, BuiltScene, build_scene
+from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
 from eadex.math3d import quat_to_mat
 from eadex.scene import SceneSpec
@@ -61,6 +64,7 @@ class MujocoBackend:
         bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
         self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
         self._rng = np.random.default_rng(spec.seed)
+        self._stale = False  # derived quantities lag qpos/qvel (after step, before mj_forward)
         self._closed = False
 
     # ------------------------------------------------------------------ helpers
@@ -166,18 +170,33 @@ class MujocoBackend:
     def _step_range(self, envs: range) -> None:
         m, n = self.model, self.spec.substeps
         for i in envs:
-            d = self._datas[i]
-            for _ in range(n):
-                mujoco.mj_step(m, d)
+            mujoco.mj_step(m, self._datas[i], nstep=n)
+
+    def _forward_range(self, envs: range) -> None:
+        m = self.model
+        for i in envs:
+            mujoco.mj_forward(m, self._datas[i])
+
+    def _run(self, fn: Callable[[range], None]) -> None:
+        """Apply ``fn`` to every env chunk, in the pool when there is one."""
+        if self._pool is None:
+            fn(range(self.num_envs))
+        else:
+            list(self._pool.map(fn, self._chunks))
+
+    def _ensure_forward(self) -> None:
+        """Recompute poses/contacts of the current state after a step (mj_step leaves them one
+        substep old). Lazy and trajectory-neutral: mj_step recomputes all of it anyway."""
+        if self._stale:
+            self._run(self._forward_range)
+            self._stale = False
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
         self._check_open()
         before = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
-        if self._pool is None:
-            self._step_range(range(self.num_envs))
-        else:
-            list(self._pool.map(self._step_range, self._chunks))
+        self._run(self._step_range)
+        self._stale = True
         after = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
         bad = np.any(after != before, axis=1)
         for i, d in enumerate(self._datas):
@@ -190,6 +209,7 @@ class MujocoBackend:
     def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
         self._check_open()
+        self._ensure_forward()
         bid = []
         for nm in names:
             if nm not in self._b.body_ids:
@@ -203,6 +223,7 @@ class MujocoBackend:
     def contacts(self) -> ContactReport:
         """Summed normal contact forces per (env, row body, target) in the world frame, see ContactReport."""
         self._check_open()
+        self._ensure_forward()
         nb, nt = len(self.hand_link_names) + 2, len(CONTACT_TARGETS)
         force = np.zeros((self.num_envs, nb, nt, 3))
         wpos = np.zeros((self.num_envs, nb, nt, 3))
@@ -217,7 +238,7 @@ class MujocoBackend:
                 g1, g2 = int(con.geom[0]), int(con.geom[1])
                 pairs = []
                 # force on geom2 is +fn * normal (normal points geom1 -> geom2); geom1 gets the opposite
-                if row[g2] >= 0 and col[g1] >= 0 and not (col[g1] == COL_HAND and col[g2] == COL_HAND and False):
+                if row[g2] >= 0 and col[g1] >= 0:
                     pairs.append((row[g2], col[g1], 1.0))
                 if row[g1] >= 0 and col[g2] >= 0:
                     pairs.append((row[g1], col[g2], -1.0))

@@ -99,6 +99,8 @@ class _Hand:
     kv: np.ndarray
     damping: np.ndarray  # (n,) URDF joint damping, applied implicitly by us
     flim: np.ndarray
+    lower: np.ndarray  # (n,) joint limits per DoF (±inf where unlimited)
+    upper: np.ndarray
     links: dict[str, int] = field(default_factory=dict)  # unqualified link name -> link index (base -1)
     collision_links: list[str] = field(default_factory=list)
 
@@ -277,8 +279,11 @@ class PybulletBackend:
                     raise ValueError(f"{h.name}/{h.side}: mimic {m.joint!r} source {m.source!r} is not actuated")
                 g = h.gains_fingers
                 kp[dof_of[m.joint]], kv[dof_of[m.joint]], fl[dof_of[m.joint]] = g.kp, g.kv, g.force_limit
+            lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
             for jn, ji in info.items():
                 damp[dof_of[jn]] = ji[6]
+                if ji[8] <= ji[9]:
+                    lower[dof_of[jn]], upper[dof_of[jn]] = ji[8], ji[9]
             ln = self._link_names(c, body)
             hand = _Hand(
                 cfg=h,
@@ -294,6 +299,8 @@ class PybulletBackend:
                 kv=kv,
                 damping=damp,
                 flim=fl,
+                lower=lower,
+                upper=upper,
                 links={nm: i for i, nm in ln},
             )
             hand.collision_links = [nm for i, nm in ln if p.getCollisionShapeData(body, i, **kw)]
@@ -538,7 +545,7 @@ class PybulletBackend:
 
     # ------------------------------------------------------------------ stepping
     def _apply_pd(self, c: int, hand: _Hand, target: np.ndarray) -> None:
-        """Stable-PD + gravity-compensation torques of one hand for the next physics step."""
+        """Set one hand's velocity servos (implicit PD) and gravity-compensation torques for the next step."""
         kw = {"physicsClientId": c}
         dt = self.spec.timestep
         q, qd = self._hand_q(c, hand)
@@ -553,14 +560,29 @@ class PybulletBackend:
         ql = q.tolist()
         bias = np.asarray(p.calculateInverseDynamics(hand.body, ql, qd.tolist(), zeros, **kw))
         comp = self.spec.gravity_compensation
-        tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else 0.0
+        tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else zeros
         mass = np.asarray(p.calculateMassMatrix(hand.body, ql, **kw))
-        kd = hand.kv + hand.damping
-        rhs = hand.kp * (qt - q - dt * qd) + hand.kv * (vt - qd) - hand.damping * qd + tgc - bias
-        qdd = np.linalg.solve(mass + dt * np.diag(kd), rhs)
-        tau_pd = hand.kp * (qt - q - dt * qd) + hand.kv * (vt - qd - dt * qdd)
-        tau = np.clip(tau_pd, -hand.flim, hand.flim) - hand.damping * (qd + dt * qdd) + tgc
-        p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), **kw)
+        kv = hand.kv + hand.damping
+        err = qt - q
+        # implicit PD, free motion: (M + dt·kv) q̈ = kp (e − dt q̇) + kv (q̇* − q̇) + τ_gc − bias
+        spring = hand.kp * (err - dt * qd)
+        qdd = np.linalg.solve(mass + dt * np.diag(kv), spring + kv * (vt - qd) + tgc - bias)
+        vel = qd + dt * qdd
+        tau_free = spring + kv * (vt - qd - dt * qdd)
+        cap = np.maximum(np.abs(hand.kp * err + kv * (vt - qd)), np.abs(tau_free))
+        if len(hand.mimic_dof):
+            # mimic: end-of-step position mult·q_src' + offset exactly, with the finger force limit
+            src_end = q[hand.mimic_src] + dt * vel[hand.mimic_src]
+            vel[hand.mimic_dof] = (hand.mimic_mult * src_end + hand.mimic_off - q[hand.mimic_dof]) / dt
+            cap[hand.mimic_dof] = hand.flim[hand.mimic_dof]
+        # never drive a joint past its limit within the step (Bullet's limit rows only act after)
+        vel = np.clip(vel, (hand.lower - q) / dt, (hand.upper - q) / dt)
+        cap = np.minimum(cap, hand.flim)
+        p.setJointMotorControlArray(
+            hand.body, hand.dof_joints, p.VELOCITY_CONTROL, targetVelocities=vel.tolist(), forces=cap.tolist(), **kw
+        )
+        if comp:
+            p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=list(tgc), **kw)
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""

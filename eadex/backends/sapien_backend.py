@@ -34,8 +34,12 @@ Divergence (``step`` mask): non-finite state, ``|qvel| > MAX_QVEL`` or the objec
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 import sapien
@@ -51,6 +55,9 @@ SOLVER_ITERATIONS: tuple[int, int] = (12, 1)
 #: static = dynamic friction of hand, object and ground shapes (the platform's is in the spec)
 FRICTION = 1.0
 RESTITUTION = 0.0
+#: PhysX solver: TGS (SAPIEN's default) or PGS. TGS reports a spurious joint velocity for a drive
+#: holding a static load (0.036 m/s on a still wrist under gravity); PGS reports ~1e-7.
+USE_TGS = False
 #: PhysX "enhanced determinism": measured no effect on set_state replays (see module docstring), so off
 ENHANCED_DETERMINISM = False
 #: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
@@ -81,6 +88,8 @@ class _Env:
     gc_links: list[tuple[physx.PhysxArticulationLinkComponent, np.ndarray]] = field(default_factory=list)
     contacts_valid: bool = False
     diverged: bool = False
+    #: the state row last written by set_state (float64), returned by get_state until the next step
+    written: SimState | None = None
 
 
 def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.ndarray) -> np.ndarray:
@@ -90,6 +99,29 @@ def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.nda
     q = np.zeros(len(hand.actuated_joints))
     q[:6] = default_wrist_pose(hand.side)
     return np.clip(q, limits[:, 0], limits[:, 1])
+
+
+@contextmanager
+def _collision_only(urdf: str) -> Iterator[str]:
+    """``urdf``, or a temporary copy without ``<visual>`` elements (SAPIEN's loader makes render
+    materials for visuals, which fails without a rendering device); mesh paths made absolute."""
+    text = Path(urdf).read_text()
+    if "<visual" not in text:
+        yield urdf
+        return
+    root = ET.fromstring(text)
+    base = Path(urdf).resolve().parent
+    for link in root.iter("link"):
+        for vis in link.findall("visual"):
+            link.remove(vis)
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename", "")
+        if fn and not fn.startswith("package://") and not Path(fn).is_absolute():
+            mesh.set("filename", str(base / fn))
+    with tempfile.TemporaryDirectory(prefix="eadex_sapien_") as d:
+        path = Path(d) / Path(urdf).name
+        path.write_text(ET.tostring(root, encoding="unicode"))
+        yield str(path)
 
 
 def _collision_words(spec: SceneSpec) -> dict[str, list[int]]:
@@ -153,7 +185,7 @@ class SapienBackend:
             gravity=np.asarray(self.spec.gravity, dtype=np.float32),
             bounce_threshold=2.0,
             enable_pcm=True,
-            enable_tgs=True,
+            enable_tgs=USE_TGS,
             enable_ccd=False,
             enable_enhanced_determinism=ENHANCED_DETERMINISM,
             enable_friction_every_iteration=True,
@@ -173,9 +205,10 @@ class SapienBackend:
         loader = scene.create_urdf_loader()
         loader.fix_root_link = fixed
         loader.set_material(FRICTION, FRICTION, RESTITUTION)
-        builder = loader.load_file_as_articulation_builder(urdf)
+        with _collision_only(urdf) as path:
+            builder = loader.load_file_as_articulation_builder(path)
         for lb in builder.link_builders:
-            lb.visual_records = []  # a render component cannot be made on this machine
+            lb.visual_records = []
             if words is not None:
                 lb.collision_groups = list(words.get(prefix + lb.name, words[prefix + "*"]))
         art = builder.build(fix_root_link=fixed, build_mimic_joints=False)
@@ -380,7 +413,7 @@ class SapienBackend:
         # PhysX's root linear velocity is the COM's: v_origin = v_com - w x (R c)
         r = np.einsum("nij,nj->ni", quat_to_mat(quat), com_off)
         linvel = v_com - np.cross(angvel, r)
-        return SimState(
+        out = SimState(
             hand_qpos=hq,
             hand_qvel=hv,
             object_pos=pos,
@@ -390,6 +423,13 @@ class SapienBackend:
             object_angle=ang,
             object_angle_vel=angv,
         )
+        # an env not stepped since set_state returns the float64 values written (PhysX keeps
+        # float32 and renormalises quaternions), so a set/get round trip is exact
+        for i, env in enumerate(self._envs):
+            if env.written is not None:
+                for f in fields(out):
+                    getattr(out, f.name)[i] = getattr(env.written, f.name)[0]
+        return out
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default); keeps PD targets, clears divergence and contacts."""
@@ -432,6 +472,16 @@ class SapienBackend:
             obj.set_root_angular_velocity(av32)
             env.diverged = False
             env.contacts_valid = False
+            env.written = SimState(
+                hand_qpos=hq[r : r + 1].copy(),
+                hand_qvel=hv[r : r + 1].copy(),
+                object_pos=pos[r : r + 1].copy(),
+                object_quat=quat[r : r + 1].copy(),
+                object_linvel=lv[r : r + 1].copy(),
+                object_angvel=av[r : r + 1].copy(),
+                object_angle=ang[r : r + 1].copy(),
+                object_angle_vel=angv[r : r + 1].copy(),
+            )
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints get coupled targets."""
@@ -463,6 +513,7 @@ class SapienBackend:
                     link.add_force_torque(f, zero)
                 env.scene.step()
             env.contacts_valid = True
+            env.written = None
             bad[i] = env.diverged = self._diverged(env)
         return bad
 

@@ -1,10 +1,13 @@
 """2D/3D hand landmarks with the MediaPipe Hand Landmarker (Tasks API), two hands per image.
 
-Handedness: MediaPipe labels hands as if the image were mirrored (a selfie view). EaDex's cameras
-(RealSense, ordinary photos) are *not* mirrored, so by default (``mirrored=False``) the label is
-swapped: ``handedness`` is the person's anatomical hand for a non-mirrored image. Pass
-``mirrored=True`` for selfie-style, horizontally flipped input to keep MediaPipe's label.
-``tests/test_demo_detect.py`` checks the label against the hand's 3D chirality.
+Handedness: ``handedness`` is the person's anatomical hand for a *non-mirrored* image (RealSense,
+an ordinary photo). The legacy MediaPipe Hands docs say labels assume a mirrored (selfie) image,
+but the Tasks Hand Landmarker shipped here (mediapipe 1.2.3; the change came with tasks 0.10.15,
+see google-ai-edge/mediapipe-samples#450) labels the hand as seen in the image as given. Measured
+on the real photos (tests/test_demo_detect.py): on palm-facing "four" photos the label matches the
+thumb side (right hand, palm to the camera, fingers up ⇒ thumb on the image's right), and it
+matches the 3D chirality of the world landmarks; flipping the image swaps it. So the raw label is
+kept for non-mirrored input and swapped when ``mirrored=True`` (selfie-style, flipped input).
 
 Model resolution (:func:`resolve_model`): argument → env ``EADEX_HAND_MODEL`` → cache
 ``cache_dir()/models/hand_landmarker.task`` → download from the official URL (atomically, into
@@ -129,7 +132,7 @@ class HandDetector:
             norm = np.array([[p.x, p.y, p.z] for p in lms], np.float64)
             world = np.array([[p.x, p.y, p.z] for p in wlms], np.float64)
             label = cats[0].category_name.lower()
-            if not self.mirrored:
+            if self.mirrored:  # selfie input: the person's hand is the mirror of what the image shows
                 label = "left" if label == "right" else "right"
             out.append(HandDetection(handedness=label, score=float(cats[0].score),  # type: ignore[arg-type]
                                      landmarks_px=norm[:, :2] * np.array([w, h]), landmarks_norm=norm,

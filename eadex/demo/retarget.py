@@ -12,7 +12,7 @@ grasp instead of overshooting them, and palm-length mismatch does not enter the 
 
 Fingers: all frames in one batched solve over the actuated finger joints (mimic expanded by the
 URDF), minimising a Huber loss (δ = 0.02 m) on keypoint-position errors (tips weighted 1, other
-keypoints 0.3) plus ``4e-3 ‖q_t − q_{t−1}‖²`` coupling consecutive frames; Adam with projection
+keypoints 0.05) plus ``4e-3 ‖q_t − q_{t−1}‖²`` coupling consecutive frames; Adam with projection
 onto the joint limits after every step (so violations are impossible), initialised at the neutral
 pose and refined with a decaying learning rate.
 """
@@ -42,6 +42,7 @@ class Alignment:
     anchor: tuple[float, float, float] = (0.05, 0.03, 0.0)
     rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
     scale: float | None = None  # None: the hand config's retarget_scale
+    lateral_from_spread: bool = True  # lateral scale = robot / human knuckle spread (index-ring)
 
 
 #: Per-hand alignment table (the robot knuckle frame itself is computed from the URDF).
@@ -59,7 +60,7 @@ class RetargetOptions:
     huber_delta: float = 0.02
     smooth_weight: float = 4e-3
     tip_weight: float = 1.0
-    joint_weight: float = 0.3
+    joint_weight: float = 0.05
     iters: int = 150
     lr: float = 0.08
     lr_final: float = 0.005
@@ -116,6 +117,7 @@ class HandModel:
     frame_r: np.ndarray  # (3, 3) robot knuckle frame in the wrist (palm-mount) frame
     frame_o: np.ndarray  # (3,)
     neutral: np.ndarray  # (F,) finger joints at the neutral pose
+    spread: float  # robot index-ring knuckle distance (m)
     alignment: Alignment = field(default_factory=Alignment)
 
     @property
@@ -160,7 +162,8 @@ def build_hand_model(cfg: HandConfig, alignment: Alignment | None = None) -> Han
     for lk, pt in zip(cfg.keypoint_links, p[0].numpy()):
         kp[mano_of[lk]] = pt
     r, o = palm_frame(kp, cfg.side)
-    return HandModel(cfg, kin, links, mano, weight, tips, tuple(mano[i] for i in tips), r, o, neutral,
+    spread = float(np.linalg.norm(kp[KNUCKLES[0]] - kp[KNUCKLES[2]]))
+    return HandModel(cfg, kin, links, mano, weight, tips, tuple(mano[i] for i in tips), r, o, neutral, spread,
                      alignment or Alignment())
 
 
@@ -177,7 +180,12 @@ def wrist_and_targets(model: HandModel, human: np.ndarray) -> tuple[np.ndarray, 
     m_t = m_h + (1.0 - s) * anchor
     p_w = m_t - np.einsum("tij,j->ti", r_w, model.frame_o)
     rpy = continuous_rpy(r_w)
-    targets = m_t[:, None] + s * (human[:, list(model.kp_mano)] - m_h[:, None])
+    # anisotropic scale in the human knuckle frame: s distal / volar, palm-width ratio laterally
+    spread_h = float(np.median(np.linalg.norm(human[:, KNUCKLES[0]] - human[:, KNUCKLES[2]], axis=-1)))
+    s_lat = model.spread / max(spread_h, 1e-6) if model.alignment.lateral_from_spread else s
+    local = np.einsum("tji,tkj->tki", r_h, human[:, list(model.kp_mano)] - m_h[:, None])
+    local = local * np.array([s, s, s_lat])
+    targets = m_t[:, None] + np.einsum("tij,tkj->tki", r_h, local)
     return np.concatenate([p_w, rpy], 1), targets
 
 
