@@ -12,8 +12,12 @@ articulation angle exceeds 45° (``success_angle``).
 Actions (``action_dim`` = all actuated joints of both hands, in [-1, 1]):
   * wrist (6 per hand): a residual around the demo's reference, ``ref + a * scale`` with
     ``wrist_pos_scale`` (m) for x, y, z and ``wrist_rot_scale`` (rad) for roll, pitch, yaw;
-  * fingers: absolute targets mapped linearly onto the joint limits, ``lo + (a + 1)/2 (hi − lo)``.
-  The same mapping runs backwards in :func:`actions_from_targets` (used for replay and BC).
+  * fingers (``finger_action``): ``"absolute"`` (DexMachina's hybrid scheme) maps actions linearly
+    onto the joint limits, ``lo + (a + 1)/2 (hi − lo)``; ``"residual"`` (the default) targets
+    ``ref + a * finger_residual_scale * (hi − lo)``, so a zero action replays the demo and the
+    policy learns corrections — much cheaper to learn on a CPU budget. Targets are always
+    clipped to the joint limits.
+  :meth:`ActionMap.actions` runs the mapping backwards (used for replay).
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ class TaskConfig:
     Attributes:
         timestep / substeps: physics step (s) and physics steps per control step.
         wrist_pos_scale / wrist_rot_scale: residual wrist action scales (m, rad).
+        finger_action: ``"residual"`` or ``"absolute"`` finger actions (module docstring).
+        finger_residual_scale: residual finger step per unit action, as a fraction of the range.
         max_episode_steps: episode length cap in control steps (None = the demo's length).
         success_angle: articulation angle (rad) the lid must exceed at the end.
         platform_z_tol: how far (m) the object's bottom may sink below the platform top before
@@ -52,6 +58,8 @@ class TaskConfig:
     substeps: int = 2
     wrist_pos_scale: float = 0.04
     wrist_rot_scale: float = 0.3
+    finger_action: str = "residual"
+    finger_residual_scale: float = 0.25
     max_episode_steps: int | None = None
     success_angle: float = math.radians(45.0)
     platform_z_tol: float = 0.03
@@ -141,36 +149,46 @@ class ActionMap:
     """Linear map between policy actions in [-1, 1] and PD joint targets (see module docstring)."""
 
     is_wrist: np.ndarray  # (A,) bool
-    scale: np.ndarray  # (A,) wrist residual scale (0 for fingers)
+    scale: np.ndarray  # (A,) residual scale (wrist: m or rad; fingers: rad, 0 in absolute mode)
     lower: np.ndarray  # (A,)
     upper: np.ndarray  # (A,)
+    residual: np.ndarray  # (A,) bool: joint uses ref + a * scale
 
     @classmethod
     def build(cls, joint_names: tuple[str, ...], limits: np.ndarray, cfg: TaskConfig) -> ActionMap:
         """From the backend's actuated joint names (``side/joint``) and (A, 2) limits."""
         short = [n.split("/", 1)[-1] for n in joint_names]
+        if cfg.finger_action not in ("residual", "absolute"):
+            raise ValueError(f"TaskConfig.finger_action must be 'residual' or 'absolute', got {cfg.finger_action!r}")
         is_wrist = np.array([s.startswith("wrist_") for s in short])
+        span = limits[:, 1] - limits[:, 0]
+        finger_res = cfg.finger_action == "residual"
         scale = np.array(
             [
-                cfg.wrist_pos_scale if s in ("wrist_x", "wrist_y", "wrist_z") else cfg.wrist_rot_scale if w else 0.0
-                for s, w in zip(short, is_wrist)
+                cfg.wrist_pos_scale
+                if s in ("wrist_x", "wrist_y", "wrist_z")
+                else cfg.wrist_rot_scale
+                if w
+                else (cfg.finger_residual_scale * r if finger_res else 0.0)
+                for s, w, r in zip(short, is_wrist, span)
             ]
         )
-        return cls(is_wrist=is_wrist, scale=scale, lower=limits[:, 0].copy(), upper=limits[:, 1].copy())
+        residual = is_wrist | finger_res
+        return cls(is_wrist, scale, limits[:, 0].copy(), limits[:, 1].copy(), residual)
 
     def targets(self, actions: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """PD targets (N, A) from actions (N, A) and the reference command (N, A)."""
         a = np.clip(actions, -1.0, 1.0)
-        fingers = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
-        wrist = ref + a * self.scale
-        return np.clip(np.where(self.is_wrist, wrist, fingers), self.lower, self.upper)
+        absolute = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
+        res = ref + a * self.scale
+        return np.clip(np.where(self.residual, res, absolute), self.lower, self.upper)
 
     def actions(self, targets: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """The actions that produce ``targets`` (inverse of :meth:`targets`, clipped to [-1, 1])."""
         span = np.maximum(self.upper - self.lower, 1e-9)
-        fingers = 2.0 * (targets - self.lower) / span - 1.0
-        wrist = (targets - ref) / np.where(self.scale > 0, self.scale, 1.0)
-        return np.clip(np.where(self.is_wrist, wrist, fingers), -1.0, 1.0)
+        absolute = 2.0 * (targets - self.lower) / span - 1.0
+        res = (targets - ref) / np.where(self.scale > 0, self.scale, 1.0)
+        return np.clip(np.where(self.residual, res, absolute), -1.0, 1.0)
 
 
 def rpy_quat(rpy: np.ndarray) -> np.ndarray:
@@ -185,7 +203,9 @@ def rpy_quat(rpy: np.ndarray) -> np.ndarray:
     return quat_mul(quat_mul(qx, qy), qz)
 
 
-def hold_demo(hand: str, sides: tuple[str, ...] = ("left", "right"), frames: int = 120, fps: float = 60.0) -> RetargetedDemo:
+def hold_demo(
+    hand: str, sides: tuple[str, ...] = ("left", "right"), frames: int = 120, fps: float = 60.0
+) -> RetargetedDemo:
     """A static reference: both hands at their neutral pose (:func:`eadex.scene.default_wrist_pose`,
     fingers at zero — the env clips references to the joint limits), the object resting closed on the
     platform origin.

@@ -94,7 +94,8 @@ def test_loads_without_chumpy_and_matches_reference_lbs(tmp_path: Path) -> None:
     assert layer.side == "right"
     rng = np.random.default_rng(3)
     for _ in range(3):
-        rot, pose, trans, beta = rng.normal(size=3), rng.normal(scale=0.4, size=45), rng.normal(size=3), rng.normal(size=10)
+        rot, pose = rng.normal(size=3), rng.normal(scale=0.4, size=45)
+        trans, beta = rng.normal(size=3), rng.normal(size=10)
         out = layer.forward(*(torch.tensor(a)[None] for a in (rot, pose, trans, beta)))
         verts, kp = reference_lbs(data, rot, pose, trans, beta)
         np.testing.assert_allclose(out.vertices[0].numpy(), verts, atol=1e-10)

@@ -84,12 +84,19 @@ def test_episode_truncates_at_demo_end() -> None:
 def test_action_map_round_trip() -> None:
     names = ("right/wrist_x", "right/wrist_roll", "right/finger")
     limits = np.array([[-1.0, 1.0], [-6.2, 6.2], [0.0, 1.6]])
-    amap = ActionMap.build(names, limits, TaskConfig())
     ref = np.array([[0.1, 0.2, 0.8]])
     a = np.array([[0.5, -0.5, 0.25]])
+    amap = ActionMap.build(names, limits, TaskConfig(finger_action="absolute"))
     t = amap.targets(a, ref)
     assert np.allclose(t, [[0.1 + 0.5 * 0.04, 0.2 - 0.5 * 0.3, 0.0 + 0.625 * 1.6]])
     assert np.allclose(amap.actions(t, ref), a)
+    amap = ActionMap.build(names, limits, TaskConfig(finger_action="residual", finger_residual_scale=0.25))
+    t = amap.targets(a, ref)
+    assert np.allclose(t[0, 2], 0.8 + 0.25 * 0.25 * 1.6)
+    assert np.allclose(amap.targets(np.zeros_like(a), ref), ref)  # zero action = replay
+    assert np.allclose(amap.actions(t, ref), a)
+    with pytest.raises(ValueError, match="finger_action"):
+        ActionMap.build(names, limits, TaskConfig(finger_action="delta"))
 
 
 def test_bad_inputs_give_clear_errors() -> None:

@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 from eadex.backends._mjcf_build import LIMIT_SOLREF, MIMIC_SOLREF
-from eadex.backends.mujoco_backend import MAX_QVEL, MujocoBackend
+from eadex.backends.mujoco_backend import MAX_QVEL, MujocoBackend, normal_forces
 from eadex.hands.config import HandConfig, Mimic, PDGains
 from eadex.math3d import axis_angle_to_quat, quat_conj, quat_mul, quat_to_axis_angle
 from eadex.objects.config import ObjectConfig
@@ -231,6 +231,10 @@ def test_divergence_flags_only_the_bad_env(tiny_spec: SceneSpec) -> None:
     bad.hand_qvel[0, 3] = np.nan
     b.set_state(bad, env_ids=np.array([1]))
     np.testing.assert_array_equal(b.step(), [False, True, False])
+    after = b.get_state()
+    assert not np.isfinite(after.hand_qvel[1]).all(), "the diverged env keeps its garbage"
+    assert np.isfinite(after.hand_qvel[[0, 2]]).all()
+    np.testing.assert_array_equal(b.step(), [False, True, False])
     b.set_state(good)
     np.testing.assert_array_equal(b.step(), [False, False, False])
     fast = good.select(np.array([2]))
@@ -369,3 +373,25 @@ def test_queries_are_current_and_trajectory_neutral(tiny_spec: SceneSpec) -> Non
     np.testing.assert_allclose(quat, fquat, atol=1e-12)
     for x in (a, b, fresh):
         x.close()
+
+
+def test_vectorised_normal_forces_match_mj_contact_force() -> None:
+    """normal_forces agrees with mujoco.mj_contactForce contact by contact (fingers on a box)."""
+    spec = builtin("allegro", "box", hand_qpos=None)
+    b = MujocoBackend(spec, 1)
+    s = b.get_state()
+    s.object_pos[0, 2] += 0.002  # drop a little: many box-platform contacts
+    b.set_state(s)
+    for _ in range(5):
+        b.step()
+    b.contacts()
+    m, d = b.model, b._datas[0]
+    g, fn, normal, pos = normal_forces(m, d)
+    assert len(fn) >= 4
+    f6 = np.zeros(6)
+    active = [c for c in range(d.ncon) if d.contact[c].efc_address >= 0]
+    for k, c in enumerate(active):
+        mujoco.mj_contactForce(m, d, c, f6)
+        assert fn[k] == pytest.approx(f6[0], rel=1e-12, abs=1e-12)
+        np.testing.assert_array_equal(normal[k], d.contact[c].frame[:3])
+    b.close()

@@ -16,6 +16,7 @@ from eadex.backends import make  # noqa: E402
 from eadex.backends.base import PROTOCOL_MEMBERS, SimBackend, SimState  # noqa: E402
 from eadex.backends.sapien_backend import SapienBackend  # noqa: E402
 from eadex.hands.config import WRIST_JOINTS, HandConfig, Mimic, PDGains  # noqa: E402
+from eadex.math3d import quat_to_mat  # noqa: E402
 from eadex.objects.config import ObjectConfig  # noqa: E402
 from eadex.scene import SceneSpec  # noqa: E402
 
@@ -51,34 +52,46 @@ def _wrist() -> str:
     return "\n".join(out)
 
 
+def _link(name: str, inertial: str, geom: str, xyz: str = "0 0 0") -> str:
+    return (
+        f'<link name="{name}">{inertial}<collision><origin xyz="{xyz}"/><geometry>{geom}</geometry></collision></link>'
+    )
+
+
+def _joint(name: str, parent: str, child: str, xyz: str, lim: str = "", extra: str = "") -> str:
+    kind = "revolute" if lim else "fixed"
+    body = f'<parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz}"/>'
+    if lim:
+        lo, hi = lim.split()
+        body += f'<axis xyz="0 1 0"/><limit lower="{lo}" upper="{hi}" effort="10" velocity="10"/>'
+    return f'<joint name="{name}" type="{kind}">{body}{extra}</joint>'
+
+
 def _hand_urdf(fingers: bool) -> str:
     """Palm box centred on the wrist origin (no gravity torque on the wrist); optional index finger
     (two links, distal one a mimic, fixed tip sphere) and thumb (one link)."""
     body = [_wrist()]
-    body.append(
-        f'<link name="palm">{_inertial(PALM_MASS, i=3e-4)}'
-        '<collision><geometry><box size="0.08 0.08 0.02"/></geometry></collision></link>'
-        '<joint name="palm_mount" type="fixed"><parent link="wyaw"/><child link="palm"/></joint>'
-    )
+    body.append(_link("palm", _inertial(PALM_MASS, i=3e-4), '<box size="0.08 0.08 0.02"/>'))
+    body.append('<joint name="palm_mount" type="fixed"><parent link="wyaw"/><child link="palm"/></joint>')
     if fingers:
-        body.append(
-            f'<link name="f_prox">{_inertial(0.05, "0 0 -0.025")}'
-            '<collision><origin xyz="0 0 -0.025"/><geometry><box size="0.015 0.015 0.05"/></geometry></collision></link>'
-            f'<link name="f_dist">{_inertial(0.03, "0 0 -0.02")}'
-            '<collision><origin xyz="0 0 -0.02"/><geometry><box size="0.012 0.012 0.04"/></geometry></collision></link>'
-            f'<link name="f_tip">{_inertial(0.005, i=1e-7)}<collision><geometry><sphere radius="0.008"/></geometry>'
-            "</collision></link>"
-            f'<link name="t_prox">{_inertial(THUMB_MASS, f"0 0 -{THUMB_COM}")}'
-            '<collision><origin xyz="0 0 -0.025"/><geometry><box size="0.015 0.015 0.05"/></geometry></collision></link>'
-            '<joint name="f_j1" type="revolute"><parent link="palm"/><child link="f_prox"/><origin xyz="0.04 0 -0.01"/>'
-            '<axis xyz="0 1 0"/><limit lower="-0.5" upper="1.6" effort="10" velocity="10"/></joint>'
-            '<joint name="f_j2" type="revolute"><parent link="f_prox"/><child link="f_dist"/><origin xyz="0 0 -0.05"/>'
-            '<axis xyz="0 1 0"/><limit lower="-0.5" upper="1.6" effort="10" velocity="10"/>'
-            '<mimic joint="f_j1" multiplier="0.8" offset="0.05"/></joint>'
-            '<joint name="f_tipj" type="fixed"><parent link="f_dist"/><child link="f_tip"/><origin xyz="0 0 -0.045"/></joint>'
-            '<joint name="t_j1" type="revolute"><parent link="palm"/><child link="t_prox"/><origin xyz="-0.04 0 -0.01"/>'
-            '<axis xyz="0 1 0"/><limit lower="-1.6" upper="1.6" effort="10" velocity="10"/></joint>'
-        )
+        box = '<box size="0.015 0.015 0.05"/>'
+        body += [
+            _link("f_prox", _inertial(0.05, "0 0 -0.025"), box, "0 0 -0.025"),
+            _link("f_dist", _inertial(0.03, "0 0 -0.02"), '<box size="0.012 0.012 0.04"/>', "0 0 -0.02"),
+            _link("f_tip", _inertial(0.005, i=1e-7), '<sphere radius="0.008"/>'),
+            _link("t_prox", _inertial(THUMB_MASS, f"0 0 -{THUMB_COM}"), box, "0 0 -0.025"),
+            _joint("f_j1", "palm", "f_prox", "0.04 0 -0.01", "-0.5 1.6"),
+            _joint(
+                "f_j2",
+                "f_prox",
+                "f_dist",
+                "0 0 -0.05",
+                "-0.5 1.6",
+                '<mimic joint="f_j1" multiplier="0.8" offset="0.05"/>',
+            ),
+            _joint("f_tipj", "f_dist", "f_tip", "0 0 -0.045"),
+            _joint("t_j1", "palm", "t_prox", "-0.04 0 -0.01", "-1.6 1.6"),
+        ]
     return f'<?xml version="1.0"?><robot name="probe">{"".join(body)}</robot>'
 
 
@@ -151,7 +164,9 @@ def _box(assets: dict[str, Path]) -> ObjectConfig:
     )
 
 
-def _spec(assets: dict[str, Path], fingers: bool = True, qpos: tuple[float, ...] | None = None, **kw: object) -> SceneSpec:
+def _spec(
+    assets: dict[str, Path], fingers: bool = True, qpos: tuple[float, ...] | None = None, **kw: object
+) -> SceneSpec:
     hand = _hand(assets, fingers, **kw.pop("gains", {}))  # type: ignore[arg-type]
     if qpos is None:
         qpos = (0.3, -0.3, 0.4, 0.0, 0.0, 0.0) + ((0.0, 0.0) if fingers else ())
@@ -242,8 +257,13 @@ def test_pd_step_response_matches_torque_pd(assets: dict[str, Path]) -> None:
     """Force-mode drive: a thumb step follows I q'' = kp (q* - q) - kv q' (not an acceleration drive)."""
     kp, kv, step = 0.5, 0.02, 0.4
     stiff = PDGains(5000.0, 100.0, 500.0)
-    spec = _spec(assets, gravity_compensation=1.0, timestep=1 / 1000, substeps=2, gains={
-        "fingers": PDGains(kp, kv, 50.0), "rot": stiff, "trans": stiff})
+    spec = _spec(
+        assets,
+        gravity_compensation=1.0,
+        timestep=1 / 1000,
+        substeps=2,
+        gains={"fingers": PDGains(kp, kv, 50.0), "rot": stiff, "trans": stiff},
+    )
     b = SapienBackend(spec, 1)
     t = b._targets.copy()
     t[0, 7] = step
@@ -267,10 +287,9 @@ def test_pd_step_response_matches_torque_pd(assets: dict[str, Path]) -> None:
 
 
 def test_mimic_joint_follows_source(assets: dict[str, Path]) -> None:
-    b = SapienBackend(_spec(assets), 2)
+    b = SapienBackend(_spec(assets, hand_self_collision=False), 2)  # the curled index may touch the thumb
     t = b._targets.copy()
     t[:, 6] = [0.8, 1.2]
-    t[:, 7] = 1.2  # thumb swung away from the index finger
     b.set_joint_targets(t)
     _run(b, 120)
     s = b.get_state()
@@ -360,10 +379,14 @@ def test_state_round_trip_is_exact_and_origin_velocity(assets: dict[str, Path]) 
     np.testing.assert_allclose(pos[:, 0], s2.object_pos, atol=1e-7)
     b.step()
     moved = b.get_state().object_pos - s2.object_pos
-    dt = b.spec.control_dt
-    pred = s2.object_linvel * dt + 0.5 * np.asarray(b.spec.gravity) * dt**2
-    com_vs_origin = np.linalg.norm(np.cross(s2.object_angvel, [0, 0, 0.02]), axis=1) * dt
-    assert np.abs(moved - pred).max() < 0.2 * com_vs_origin.min() + 1e-4
+    n, h = b.spec.substeps, b.spec.timestep
+    fall = np.asarray(b.spec.gravity) * h * h * n * (n + 1) / 2  # semi-implicit Euler
+    pred = s2.object_linvel * n * h + fall
+    com = np.einsum("nij,j->ni", quat_to_mat(s2.object_quat), [0.0, 0.0, 0.02])
+    v_com = s2.object_linvel + np.cross(s2.object_angvel, com)
+    wrong = v_com * n * h + fall  # had the velocity been the COM's
+    err = np.linalg.norm(moved - pred, axis=1)
+    assert np.all(err < 0.3 * np.linalg.norm(moved - wrong, axis=1)), err
     b.close()
 
 

@@ -26,6 +26,8 @@ Choices (documented so the other backends can match them):
   and ``refsafe`` is disabled (the discrete integrator keeps such rows stable): a finger PD
   target 1 rad past a limit settles < 1e-3 rad past it and overshoots ~0.04 rad on the way in
   (default soft limits: 0.36 rad past the limit at rest).
+* ``autoreset`` disabled: a diverged env keeps its NaNs until ``set_state`` (as the protocol
+  says) rather than being reset by MuJoCo to the model's zero pose.
 * Self collision: explicit ``<exclude>`` body pairs: links of one collision group, every finger
   group vs the palm group, and (without ``spec.hand_self_collision``) every pair of one hand.
   Parent/child pairs are filtered by MuJoCo as usual. Hands always collide with each other.
@@ -79,9 +81,7 @@ class BuiltScene:
     geom_col: np.ndarray  # (ngeom,) contact-report column when this geom is the target, -1 if none
     qpos_init: np.ndarray  # (nq,)
     ctrl_init: np.ndarray  # (nu,)
-    mimic: list[tuple[int, int, float, float]] = field(
-        default_factory=list
-    )  # (state idx, src idx, mult, off)
+    mimic: list[tuple[int, int, float, float]] = field(default_factory=list)  # (state idx, src idx, mult, off)
 
 
 _COMPILER_TAG = (
@@ -144,6 +144,8 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
     root.option.integrator = INTEGRATOR
     if INTEGRATOR != mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
         root.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_REFSAFE
+    # a diverged env keeps its garbage (protocol) instead of MuJoCo silently resetting it to qpos0
+    root.option.disableflags |= getattr(mujoco.mjtDisableBit, "mjDSBL_AUTORESET", 0)
     wb = root.worldbody
     wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=HAND_FRICTION)
     p = spec.platform
@@ -176,9 +178,7 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
         g.friction = OBJECT_FRICTION
     onames = {b.name for b in os_.bodies}
     if not {"bottom", "top"} <= onames:
-        raise ValueError(
-            f"{spec.object.urdf}: links 'bottom' and 'top' expected, got {sorted(onames - {'world'})}"
-        )
+        raise ValueError(f"{spec.object.urdf}: links 'bottom' and 'top' expected, got {sorted(onames - {'world'})}")
     os_.body("bottom").add_freejoint(name="root")
     root.attach(os_, prefix="object/", frame=wb.add_frame())
 
@@ -273,9 +273,7 @@ def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) 
         qall = dict(zip(hand.actuated_joints, q))
         for m in hand.mimic:
             qall[m.joint] = m.multiplier * qall[m.source] + m.offset
-            mimic.append(
-                (off_state(jn, hand, m.joint), off_state(jn, hand, m.source), m.multiplier, m.offset)
-            )
+            mimic.append((off_state(jn, hand, m.joint), off_state(jn, hand, m.source), m.multiplier, m.offset))
         for j in allj:
             qpos[model.jnt_qposadr[model.joint(hand.qualify(j)).id]] = qall[j]
         ctrl[aid[off : off + len(q)]] = q

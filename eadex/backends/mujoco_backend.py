@@ -24,7 +24,6 @@ import numpy as np
 
 from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
-from eadex.math3d import quat_to_mat
 from eadex.scene import SceneSpec
 
 #: |qvel| (rad/s or m/s) above which an env counts as exploded
@@ -34,6 +33,15 @@ _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,
 )
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate (N, 3) vectors by (N, 4) wxyz quaternions (normalised here; NaN-safe, no scipy)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, u = q[:, :1], q[:, 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
 
 
 class MujocoBackend:
@@ -104,7 +112,7 @@ class MujocoBackend:
         fq, fd = b.free_qpos_adr, b.free_dof_adr
         quat = qp[:, fq + 3 : fq + 7].copy()
         local = qv[:, fd + 3 : fd + 6]
-        angvel = np.einsum("nij,nj->ni", quat_to_mat(quat), local)
+        angvel = _rotate(quat, local)
         for i in range(n):
             c = self._angvel_cache[i]
             if c is not None and np.array_equal(c[0], local[i]) and np.array_equal(c[1], quat[i]):
@@ -133,7 +141,7 @@ class MujocoBackend:
         av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
         ang = self._check_shape("state.object_angle", state.object_angle, (k,))
         angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
-        local = np.einsum("nji,nj->ni", quat_to_mat(quat), av) if k else np.zeros((0, 3))
+        local = _rotate(quat * [1.0, -1.0, -1.0, -1.0], av)
         b = self._b
         fq, fd = b.free_qpos_adr, b.free_dof_adr
         for r, i in enumerate(ids):
@@ -229,28 +237,21 @@ class MujocoBackend:
         wpos = np.zeros((self.num_envs, nb, nt, 3))
         wsum = np.zeros((self.num_envs, nb, nt))
         row, col = self._b.geom_row, self._b.geom_col
-        f6 = np.zeros(6)
         for e, d in enumerate(self._datas):
-            for c in range(d.ncon):
-                con = d.contact[c]
-                if con.efc_address < 0:
+            g, fn, normal, pos = normal_forces(self.model, d)
+            if fn.size == 0:
+                continue
+            g1, g2 = g[:, 0], g[:, 1]
+            # normal points geom1 -> geom2: the force on geom2 is +fn * normal, geom1 gets the opposite
+            for body, other, sgn in ((g2, g1, 1.0), (g1, g2, -1.0)):
+                r, t = row[body], col[other]
+                keep = (r >= 0) & (t >= 0)
+                if not keep.any():
                     continue
-                g1, g2 = int(con.geom[0]), int(con.geom[1])
-                pairs = []
-                # force on geom2 is +fn * normal (normal points geom1 -> geom2); geom1 gets the opposite
-                if row[g2] >= 0 and col[g1] >= 0:
-                    pairs.append((row[g2], col[g1], 1.0))
-                if row[g1] >= 0 and col[g2] >= 0:
-                    pairs.append((row[g1], col[g2], -1.0))
-                if not pairs:
-                    continue
-                mujoco.mj_contactForce(self.model, d, c, f6)
-                fn = f6[0]
-                normal = con.frame[:3]
-                for r, t, sgn in pairs:
-                    force[e, r, t] += sgn * fn * normal
-                    wpos[e, r, t] += abs(fn) * con.pos
-                    wsum[e, r, t] += abs(fn)
+                r, t, f = r[keep], t[keep], fn[keep]
+                np.add.at(force[e], (r, t), sgn * f[:, None] * normal[keep])
+                np.add.at(wpos[e], (r, t), np.abs(f)[:, None] * pos[keep])
+                np.add.at(wsum[e], (r, t), np.abs(f))
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]
         return ContactReport(
@@ -279,3 +280,27 @@ class MujocoBackend:
         pool = getattr(self, "_pool", None)
         if pool is not None:
             pool.shutdown(wait=False)
+
+
+def normal_forces(m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Active contacts of ``d``: geom pairs (C, 2), normal force (C,) (what ``mj_contactForce``
+    gives first), world normal geom1 -> geom2 (C, 3), position (C, 3). Vectorised."""
+    con = d.contact
+    if d.ncon == 0:
+        z = np.zeros((0, 3))
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0), z, z
+    adr = np.asarray(con.efc_address)
+    act = adr >= 0
+    adr = adr[act]
+    dim = np.asarray(con.dim)[act]
+    efc = d.efc_force
+    if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
+        fn = efc[adr].copy()
+    else:  # pyramidal: the normal force is the sum of the 2(dim-1) facet forces (1 row when dim == 1)
+        nrow = np.where(dim > 1, 2 * (dim - 1), 1)
+        fn = np.zeros(len(adr))
+        for k in range(int(nrow.max())):
+            use = nrow > k
+            fn[use] += efc[adr[use] + k]
+    frame = np.asarray(con.frame)[act]
+    return np.asarray(con.geom)[act].astype(np.int64), fn, frame[:, :3].copy(), np.asarray(con.pos)[act].copy()

@@ -58,6 +58,8 @@ RESTITUTION = 0.0
 #: PhysX solver: TGS (SAPIEN's default) or PGS. TGS reports a spurious joint velocity for a drive
 #: holding a static load (0.036 m/s on a still wrist under gravity); PGS reports ~1e-7.
 USE_TGS = False
+#: persistent contact manifolds (PCM) carry contact points across steps, also across set_state
+USE_PCM = False
 #: PhysX "enhanced determinism": measured no effect on set_state replays (see module docstring), so off
 ENHANCED_DETERMINISM = False
 #: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
@@ -184,7 +186,7 @@ class SapienBackend:
         physx.set_scene_config(
             gravity=np.asarray(self.spec.gravity, dtype=np.float32),
             bounce_threshold=2.0,
-            enable_pcm=True,
+            enable_pcm=USE_PCM,
             enable_tgs=USE_TGS,
             enable_ccd=False,
             enable_enhanced_determinism=ENHANCED_DETERMINISM,

@@ -41,7 +41,10 @@ def project(points: np.ndarray, k: Intrinsics) -> np.ndarray:
 def robust_depth(
     depth: np.ndarray, u: float, v: float, radius: int = 5, min_valid: int = 3, max_depth: float = 10.0
 ) -> float | None:
-    """Robust depth (m) at (u, v): median of the nearest large depth cluster in a (2r+1)² window, 3-MAD trimmed; None if none."""
+    """Robust depth (m) at (u, v): median of the nearest large depth cluster in a (2r+1)² window.
+
+    The cluster is 3-MAD trimmed; None when fewer than ``min_valid`` valid pixels remain.
+    """
     h, w = depth.shape
     iu, iv = int(round(u)), int(round(v))
     if not (0 <= iu < w and 0 <= iv < h):

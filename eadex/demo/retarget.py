@@ -47,7 +47,7 @@ class Alignment:
 
 #: Per-hand alignment table (the robot knuckle frame itself is computed from the URDF).
 ALIGNMENT: dict[str, Alignment] = {
-    "allegro": Alignment(),
+    "allegro": Alignment(lateral_from_spread=False),  # its knuckles are 2x a human's apart
     "inspire": Alignment(),
     "xhand": Alignment(),
 }
@@ -66,9 +66,9 @@ class RetargetOptions:
     lr_final: float = 0.005
 
 
-def continuous_rpy(r: np.ndarray) -> np.ndarray:
+def continuous_rpy(r: np.ndarray, limit: float = 6.2) -> np.ndarray:
     """Wrist angles (T, 3) of rotations (T, 3, 3), choosing per frame the Euler branch and 2π turn nearest
-    the previous frame (the X-Y-Z chain has two solutions per rotation), so the track has no jumps."""
+    the previous frame (the X-Y-Z chain has two solutions per rotation) among those within ±``limit``."""
     a = mat_to_rpy(r)
     b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], 1)
     wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
@@ -77,11 +77,15 @@ def continuous_rpy(r: np.ndarray) -> np.ndarray:
     prev = a[0] if abs(a[0, 1]) <= abs(b[0, 1]) else b[0]
     for t in range(len(a)):
         best, dist = prev, np.inf
-        for c in (a[t], b[t]):
-            c = c + 2 * np.pi * np.round((prev - c) / (2 * np.pi))
-            d = float(np.sum((c - prev) ** 2))
-            if d < dist:
-                best, dist = c, d
+        for c0 in (a[t], b[t]):
+            k0 = np.round((prev - c0) / (2 * np.pi))
+            for dk in (np.zeros(3), *np.eye(3), *-np.eye(3)):
+                c = c0 + 2 * np.pi * (k0 + dk)
+                if np.any(np.abs(c) > limit):
+                    continue
+                d = float(np.sum((c - prev) ** 2))
+                if d < dist:
+                    best, dist = c, d
         out[t] = prev = best
     return out
 

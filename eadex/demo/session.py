@@ -1,0 +1,214 @@
+"""Trajectory-guided capture (paper Fig. 3): the operator follows a predefined object trajectory.
+
+A take runs one frame per trajectory step: detect both hands, lift them to 3D, fit the hand
+model online, draw the target (angle gauge, progress bar) and the detected keypoints onto the
+frame, and finally save the take as an ARCTIC raw sequence with the object trajectory.
+The camera frame (x right, y down, z forward) is the sequence's world frame; the camera is static.
+Frames where a hand was not seen are filled by linear interpolation of its parameters
+(held at the ends); ``misc.json`` records per-frame visibility (``visible_right/left``).
+Besides the ARCTIC files, ``{name}.joints.npy`` holds the fitted keypoints (T, 2, 21, 3) m,
+``[:, 0]`` right and ``[:, 1]`` left, MANO order.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack, StaticCamera, write_raw
+from eadex.demo.constants import MEDIAPIPE_BONES, mediapipe_to_mano
+from eadex.demo.detect import HandDetection
+from eadex.demo.fit import OnlineFitter
+from eadex.demo.frames import Frame
+from eadex.demo.lift import lift_hand
+from eadex.io import atomic_write_bytes
+
+SIDES = ("right", "left")
+
+
+@dataclass(frozen=True)
+class ObjectTrajectory:
+    """Target object motion: articulation (T,) rad, base axis-angle (T, 3), base translation (T, 3) m."""
+
+    name: str
+    fps: float
+    arti: np.ndarray
+    rot: np.ndarray
+    trans: np.ndarray
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames T."""
+        return int(self.arti.shape[0])
+
+
+def _ease(t: np.ndarray) -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(np.pi * np.clip(t, 0.0, 1.0))
+
+
+def lid_open(
+    duration_s: float,
+    fps: float = 30.0,
+    start_deg: float = 0.0,
+    end_deg: float = 90.0,
+    hold_s: float = 1.0,
+    base_trans: tuple[float, float, float] = (0.0, 0.1, 0.55),
+) -> ObjectTrajectory:
+    """Lid from ``start_deg`` to ``end_deg`` with a cosine ease after ``hold_s`` of rest; base fixed."""
+    if duration_s <= 0 or fps <= 0:
+        raise ValueError(f"duration_s and fps must be > 0, got {duration_s}, {fps}")
+    n = max(int(round(duration_s * fps)), 2)
+    t = np.arange(n) / fps
+    ramp = max(duration_s - 2 * hold_s, 1.0 / fps)
+    arti = np.deg2rad(start_deg + (end_deg - start_deg) * _ease((t - hold_s) / ramp))
+    return ObjectTrajectory("lid_open", fps, arti, np.zeros((n, 3)), np.tile(np.asarray(base_trans, float), (n, 1)))
+
+
+def lid_close(duration_s: float, fps: float = 30.0, start_deg: float = 90.0, end_deg: float = 0.0,
+              **kw: Any) -> ObjectTrajectory:
+    """Lid from open to closed (see :func:`lid_open`)."""
+    tr = lid_open(duration_s, fps, start_deg, end_deg, **kw)
+    return ObjectTrajectory("lid_close", tr.fps, tr.arti, tr.rot, tr.trans)
+
+
+TRAJECTORIES: dict[str, Callable[..., ObjectTrajectory]] = {"lid_open": lid_open, "lid_close": lid_close}
+
+
+def draw_overlay(
+    rgb: np.ndarray, target_rad: float, progress: float, hands: Iterable[HandDetection] = (),
+    title: str = "",
+) -> np.ndarray:
+    """RGB copy with the target angle gauge, a progress bar and each hand's skeleton drawn on."""
+    img = np.ascontiguousarray(rgb.copy())
+    h, w = img.shape[:2]
+    # progress bar along the bottom
+    y0 = h - 18
+    cv2.rectangle(img, (10, y0), (w - 10, h - 6), (60, 60, 60), -1)
+    cv2.rectangle(img, (10, y0), (10 + int((w - 20) * float(np.clip(progress, 0, 1))), h - 6), (0, 200, 0), -1)
+    # angle gauge: base line and a needle at the target angle
+    c, r = (w - 70, 70), 50
+    cv2.circle(img, c, r, (255, 255, 255), 1)
+    cv2.line(img, c, (c[0] + r, c[1]), (200, 200, 200), 2)
+    tip = (int(c[0] + r * math.cos(target_rad)), int(c[1] - r * math.sin(target_rad)))
+    cv2.line(img, c, tip, (255, 140, 0), 3)
+    cv2.putText(img, f"{math.degrees(target_rad):5.1f} deg", (c[0] - 45, c[1] + r + 18),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+    if title:
+        cv2.putText(img, title, (10, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+    for hand in hands:
+        draw_hand(img, hand.landmarks_px, (255, 60, 60) if hand.handedness == "right" else (60, 120, 255),
+                  hand.handedness)
+    return img
+
+
+def draw_hand(img: np.ndarray, px: np.ndarray, color: tuple[int, int, int], label: str = "") -> None:
+    """Draw a MediaPipe-order 21-landmark skeleton (pixels) onto ``img`` in place."""
+    p = np.round(np.asarray(px)).astype(int)
+    for a, b in MEDIAPIPE_BONES:
+        cv2.line(img, tuple(p[a]), tuple(p[b]), color, 2)
+    for q in p:
+        cv2.circle(img, tuple(q), 3, (255, 255, 255), -1)
+    if label:
+        cv2.putText(img, label, (int(p[0, 0]) + 5, int(p[0, 1]) + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 2)
+
+
+def _fill_missing(x: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """Linear interpolation over frames where ``seen`` is False (held at the ends); zeros if never seen."""
+    if not seen.any():
+        return np.zeros_like(x)
+    t = np.arange(len(x))
+    flat = x.reshape(len(x), -1)
+    out = np.stack([np.interp(t, t[seen], flat[seen, j]) for j in range(flat.shape[1])], 1)
+    return out.reshape(x.shape)
+
+
+@dataclass(frozen=True)
+class TakeResult:
+    """A recorded take: the sequence, fitted keypoints (T, 2, 21, 3) and the written paths."""
+
+    sequence: ArcticSequence
+    joints: np.ndarray
+    paths: dict[str, Path]
+
+
+def record_session(
+    frames: Iterable[Frame],
+    trajectory: ObjectTrajectory,
+    fitter: OnlineFitter,
+    out_dir: str | Path,
+    detector: Any,
+    name: str = "take_01",
+    on_frame: Callable[[np.ndarray], None] | None = None,
+    lift_method: str = "rays",
+    meta: dict[str, Any] | None = None,
+) -> TakeResult:
+    """Run one take over ``frames`` (one per trajectory step), fit both hands and save it in ARCTIC format.
+
+    ``detector`` is a :class:`~eadex.demo.detect.HandDetector` (``detect(rgb, timestamp_s)``);
+    ``on_frame`` receives every overlay image (e.g. to show or encode it).
+    """
+    n = trajectory.num_frames
+    params = {s: np.zeros((n, 51)) for s in SIDES}
+    err = {s: np.zeros(n) for s in SIDES}
+    seen = {s: np.zeros(n, bool) for s in SIDES}
+    joints = np.zeros((n, 2, 21, 3))
+    fitter.reset()
+    t, camera = 0, None
+    for t, frame in enumerate(frames):  # noqa: B007 - t is used after the loop
+        if t >= n:
+            break
+        camera = camera or StaticCamera(intrinsics=frame.intrinsics.matrix())
+        hands = detector.detect(frame.color, frame.timestamp)
+        best: dict[str, HandDetection] = {}
+        for hd in hands:
+            if hd.handedness not in best or hd.score > best[hd.handedness].score:
+                best[hd.handedness] = hd
+        targets: dict[str, np.ndarray | None] = {}
+        for side, hd in best.items():
+            lifted = lift_hand(hd.landmarks_px, hd.world_landmarks_m, frame.depth, frame.intrinsics,
+                               method=lift_method)  # type: ignore[arg-type]
+            if lifted is not None:
+                targets[side] = mediapipe_to_mano(lifted.keypoints)
+        for side, res in fitter.step(targets).items():
+            if res is None:
+                continue
+            k = SIDES.index(side)
+            params[side][t] = res.params.vector()[0]
+            err[side][t] = res.error_m[0]
+            seen[side][t] = True
+            joints[t, k] = res.keypoints[0]
+        if on_frame is not None:
+            on_frame(draw_overlay(frame.color, float(trajectory.arti[t]), (t + 1) / n, best.values(),
+                                  f"{trajectory.name} {t + 1}/{n}"))
+    else:
+        t += 1
+    used = min(t, n)
+    if used == 0:
+        raise ValueError("record_session: the frame source produced no frames")
+    tracks = {}
+    for k, side in enumerate(SIDES):
+        s = seen[side][:used]
+        p = _fill_missing(params[side][:used], s)
+        joints[:used, k] = _fill_missing(joints[:used, k], s)
+        tracks[side] = ManoTrack(rot=p[:, :3], pose=p[:, 3:48], trans=p[:, 48:], shape=np.zeros(10),
+                                 fitting_err=np.where(s, err[side][:used], 0.0))
+    obj = ObjectTrack(arti=trajectory.arti[:used].copy(), rot=trajectory.rot[:used].copy(),
+                      trans=trajectory.trans[:used].copy())
+    info = {"trajectory": trajectory.name, "hand_model": type(fitter.fitter.model).__name__,
+            "world_frame": "camera (x right, y down, z forward)", "lift": lift_method,
+            "visible_right": seen["right"][:used].astype(int).tolist(),
+            "visible_left": seen["left"][:used].astype(int).tolist(), **(meta or {})}
+    seq = ArcticSequence(name=name, right=tracks["right"], left=tracks["left"], obj=obj, fps=trajectory.fps,
+                         camera=camera, meta=info)
+    paths = write_raw(seq, out_dir)
+    buf = io.BytesIO()
+    np.save(buf, joints[:used])
+    paths["joints"] = atomic_write_bytes(Path(out_dir) / f"{name}.joints.npy", buf.getvalue())
+    return TakeResult(sequence=seq, joints=joints[:used], paths=paths)
