@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from collections.abc import Callable
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -28,16 +30,25 @@ def _hold(b: object) -> np.ndarray:
     return s.hand_qpos[:, idx]
 
 
-def time_backend(name: str, spec: SceneSpec, num_envs: int, steps: int) -> tuple[float, object]:
+def best_of(repeat: int, fn: Callable[..., float], *args: Any) -> float:
+    """The best of ``repeat`` runs of a rate measurement (a shared machine only ever slows it)."""
+    return max(fn(*args) for _ in range(repeat))
+
+
+def time_backend(name: str, spec: SceneSpec, num_envs: int, steps: int, repeat: int) -> tuple[float, object]:
     """Control steps/s (envs × steps / s) of backend ``name``; returns it and the backend (open)."""
     b = backend_class(name)(spec, num_envs)
     b.set_joint_targets(_hold(b))
     for _ in range(5):
         b.step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        b.step()
-    return num_envs * steps / (time.perf_counter() - t0), b
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            b.step()
+        return num_envs * steps / (time.perf_counter() - t0)
+
+    return best_of(repeat, once), b
 
 
 def time_raw_mujoco(model: mujoco.MjModel, datas: list[mujoco.MjData], substeps: int, steps: int) -> float:
@@ -80,6 +91,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64])
     ap.add_argument("--steps", type=int, default=200, help="control steps timed per configuration")
     ap.add_argument("--backends", nargs="+", default=["mujoco"])
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many timings")
     args = ap.parse_args()
     spec = make_scene(args.hand, args.object)
     print(f"scene {args.hand}+{args.object}, dt={spec.timestep:.5f}, substeps={spec.substeps}, cores={os.cpu_count()}")
@@ -93,7 +105,7 @@ def main() -> None:
         raw = roll = float("nan")
         for name in args.backends:
             try:
-                sps, b = time_backend(name, spec, n, steps)
+                sps, b = time_backend(name, spec, n, steps, args.repeat)
             except Exception as e:  # a backend that does not import or build on this machine
                 print(f"  {name}: unavailable ({type(e).__name__}: {e})")
                 continue
@@ -104,8 +116,8 @@ def main() -> None:
                 for d, src in zip(datas, b._datas):  # type: ignore[attr-defined]
                     d.qpos[:], d.ctrl[:] = src.qpos, src.ctrl
                     mujoco.mj_forward(model, d)
-                raw = time_raw_mujoco(model, datas, spec.substeps, steps)
-                roll = time_rollout(model, datas, spec.substeps, steps)
+                raw = best_of(args.repeat, time_raw_mujoco, model, datas, spec.substeps, steps)
+                roll = best_of(args.repeat, time_rollout, model, datas, spec.substeps, steps)
             b.close()  # type: ignore[attr-defined]
         line = f"{n:>5} {raw:>12.0f} {roll:>12.0f}"
         for name in args.backends:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import pickle
 import time
+from typing import Any
 
 import numpy as np
 import torch
@@ -39,11 +40,17 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--method", choices=["lm", "adam"], default="lm")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--mano", default=None, help="folder with MANO_RIGHT.pkl/MANO_LEFT.pkl: fit MANO instead")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     right, source = _frames()
     left = right * np.array([1.0, 1.0, -1.0])  # mirror image = a left hand
-    hand = SkeletonHand.calibrated(right)
+    if args.mano:
+        from eadex.demo.mano import ManoPair
+
+        hand: Any = ManoPair.from_folder(args.mano)
+    else:
+        hand = SkeletonHand.calibrated(right)
     online = OnlineFitter(HandFitter(hand, iterations=args.iterations, method=args.method))
     online.step({"right": right[0], "left": left[0]})  # cold start outside the timing
     errs = []
@@ -53,7 +60,7 @@ def main() -> None:
         errs += [r.error_m[0] for r in out.values() if r is not None]
     dt = time.perf_counter() - t0
     fps = (len(right) - 1) / dt
-    print(f"data: {source}, {len(right)} frames, method {args.method}, {args.iterations} iterations/frame, "
+    print(f"model: {type(hand).__name__}, data: {source}, {len(right)} frames, method {args.method}, {args.iterations} iterations/frame, "
           f"{torch.get_num_threads()} thread(s)")
     print(f"mean keypoint residual {1000 * np.mean(errs):.2f} mm")
     print(f"fps (two hands per frame): {fps:.1f}  ({1000 * dt / (len(right) - 1):.2f} ms/frame)")

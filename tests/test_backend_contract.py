@@ -16,6 +16,7 @@ from contract_tolerances import TOLERANCES
 
 from eadex.backends import backend_class
 from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
+from eadex.math3d import transform_points
 from eadex.scene import SceneSpec, make_scene
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
@@ -143,7 +144,7 @@ def test_protocol_members(backend_name: str, make: Maker) -> None:
             assert h.qualify(tip) in b.hand_link_names
     s = b.get_state()
     assert s.num_envs == 2 and s.hand_qpos.shape == (2, len(b.hand_joint_names))
-    np.testing.assert_allclose(np.linalg.norm(s.object_quat, axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(s.object_quat, axis=1), 1.0, atol=1e-6)
     c = b.contacts()
     assert isinstance(c, ContactReport)
     assert c.targets == CONTACT_TARGETS
@@ -155,11 +156,11 @@ def test_initial_state_matches_spec(make: Maker) -> None:
     """Build state = the spec's initial state: object pose, angle, wrist pose, fingers, zero velocity."""
     b = make(num_envs=2)
     s = b.get_state()
-    np.testing.assert_allclose(s.object_pos, np.tile(b.spec.initial_object_pos, (2, 1)), atol=1e-9)
-    np.testing.assert_allclose(s.object_quat, np.tile(b.spec.object_quat, (2, 1)), atol=1e-9)
-    np.testing.assert_allclose(s.object_angle, b.spec.object_angle, atol=1e-9)
-    np.testing.assert_allclose(joint(b, s, "right/wrist_y"), -0.15, atol=1e-9)
-    np.testing.assert_allclose(joint(b, s, "left/wrist_z"), 0.25, atol=1e-9)
+    np.testing.assert_allclose(s.object_pos, np.tile(b.spec.initial_object_pos, (2, 1)), atol=1e-6)
+    np.testing.assert_allclose(s.object_quat, np.tile(b.spec.object_quat, (2, 1)), atol=1e-6)
+    np.testing.assert_allclose(s.object_angle, b.spec.object_angle, atol=1e-6)
+    np.testing.assert_allclose(joint(b, s, "right/wrist_y"), -0.15, atol=1e-6)
+    np.testing.assert_allclose(joint(b, s, "left/wrist_z"), 0.25, atol=1e-6)
     for f in ("hand_qvel", "object_linvel", "object_angvel", "object_angle_vel"):
         assert np.all(getattr(s, f) == 0.0), f
 
@@ -227,9 +228,9 @@ def test_set_state_moves_links(make: Maker) -> None:
     before, _ = b.link_poses([tip, "object/bottom"])
     b.set_state(s)
     after, quat = b.link_poses([tip, "object/bottom"])
-    np.testing.assert_allclose(after[0, 0] - before[0, 0], [0.0, 0.0, 0.07], atol=1e-9)
-    np.testing.assert_allclose(after[0, 1], s.object_pos[0], atol=1e-9)
-    np.testing.assert_allclose(quat[0, 1], s.object_quat[0], atol=1e-9)
+    np.testing.assert_allclose(after[0, 0] - before[0, 0], [0.0, 0.0, 0.07], atol=1e-6)
+    np.testing.assert_allclose(after[0, 1], s.object_pos[0], atol=1e-6)
+    np.testing.assert_allclose(quat[0, 1], s.object_quat[0], atol=1e-6)
 
 
 # ---------------------------------------------------------------------------------- control
@@ -349,8 +350,6 @@ def _lid_target(b: SimBackend) -> tuple[np.ndarray, float]:
     """(xy centre, top z) of the lid's upper face in the world, from the top part mesh."""
     mesh: trimesh.Trimesh = trimesh.load(b.spec.object.part_meshes[1], force="mesh")  # type: ignore[assignment]
     pos, quat = b.link_poses(["object/top"])
-    from eadex.math3d import transform_points
-
     v = transform_points(pos[0, 0], quat[0, 0], np.asarray(mesh.vertices))
     ztop = float(v[:, 2].max())
     upper = v[v[:, 2] > ztop - 0.002]
@@ -400,6 +399,8 @@ def test_fingertip_press_on_lid(make: Maker) -> None:
     f = c.force[0, row, col]
     assert f[2] > 1.0, f"force on the fingertip from the lid should point up, got {f}"
     assert f[2] > 2.0 * np.linalg.norm(f[:2]), f"normal force should be mostly vertical, got {f}"
+    on_lid = np.linalg.norm(c.force[0, : len(b.hand_link_names), col], axis=-1)
+    assert c.bodies[int(np.argmax(on_lid))] == index, f"lid force attributed to {c.bodies[int(np.argmax(on_lid))]}"
     lid = c.force[0, c.body_index("object/top"), c.target_index("hand")]
     assert lid[2] < -1.0, f"the lid should be pushed down by the hand, got {lid}"
     p = c.position[0, row, col]

@@ -132,6 +132,21 @@ def test_bad_model_files(tmp_path: Path) -> None:
         ManoLayer(tmp_path / "MANO_RIGHT.pkl")
 
 
+def test_analytic_jacobian_matches_autodiff(tmp_path: Path) -> None:
+    write_official_like(tmp_path / "MANO_RIGHT.pkl", seed=4)
+    write_official_like(tmp_path / "MANO_LEFT.pkl", seed=5)
+    pair = ManoPair.from_folder(tmp_path)
+    g = torch.Generator().manual_seed(0)
+    r, p, t, sh = (torch.randn(3, n, dtype=torch.float64, generator=g) for n in (3, 45, 3, 10))
+    left = torch.tensor([False, True, True])
+    kp, jac = pair.keypoints_and_jacobian(r, 0.4 * p, t, left, sh)
+    x = torch.cat([r, 0.4 * p, t], 1)
+    num = torch.func.jacfwd(lambda x: pair.keypoints(x[:, :3], x[:, 3:48], x[:, 48:], left, sh))(x)
+    num = torch.stack([num[i, :, :, i] for i in range(3)])
+    np.testing.assert_allclose(kp.numpy(), pair.keypoints(r, 0.4 * p, t, left, sh).numpy(), atol=1e-12)
+    np.testing.assert_allclose(jac.numpy(), num.numpy(), atol=1e-10)
+
+
 def test_fitter_recovers_mano_pose(tmp_path: Path) -> None:
     write_official_like(tmp_path / "MANO_RIGHT.pkl", seed=2)
     write_official_like(tmp_path / "MANO_LEFT.pkl", seed=3)

@@ -395,3 +395,19 @@ def test_vectorised_normal_forces_match_mj_contact_force() -> None:
         assert fn[k] == pytest.approx(f6[0], rel=1e-12, abs=1e-12)
         np.testing.assert_array_equal(normal[k], d.contact[c].frame[:3])
     b.close()
+
+
+def test_linear_velocity_is_frame_origin_velocity() -> None:
+    """object_linvel is the velocity of the bottom frame origin (not the COM): spinning with zero
+    linvel about an axis through the origin leaves the origin in place (box COM is 2.5 cm up)."""
+    spec = builtin("allegro", "box", object_pos=(0.0, 0.0, 1.0), gravity=(0.0, 0.0, 0.0))
+    b = MujocoBackend(spec, 1)
+    m = b.model
+    assert np.linalg.norm(m.body_ipos[m.body("object/bottom").id]) > 0.01
+    s = b.get_state()
+    s.object_angvel[0] = [2.0, 0.0, 0.0]
+    b.set_state(s)
+    b.step()
+    after = b.get_state()
+    np.testing.assert_allclose(after.object_pos[0], [0.0, 0.0, 1.0], atol=5e-5)  # COM velocity would move 8e-4
+    b.close()

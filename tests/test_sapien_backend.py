@@ -192,7 +192,8 @@ def test_protocol_names_and_registry(assets: dict[str, Path]) -> None:
         assert hasattr(b, m), m
     assert b.actuated_joint_names == tuple(f"right/{j}" for j in WRIST_JOINTS + ("f_j1", "t_j1"))
     assert b.hand_joint_names == b.actuated_joint_names + ("right/f_j2",)
-    assert b.hand_link_names == ("right/palm", "right/f_prox", "right/t_prox", "right/f_dist", "right/f_tip")
+    # depth-first, children in URDF joint order (the MuJoCo/PyBullet order)
+    assert b.hand_link_names == ("right/palm", "right/f_prox", "right/f_dist", "right/f_tip", "right/t_prox")
     np.testing.assert_allclose(b.actuated_limits[2], [-1.0, 1.5], atol=1e-6)
     np.testing.assert_allclose(b.actuated_limits[6], [-0.5, 1.6], atol=1e-6)
     s = b.get_state()
@@ -296,6 +297,7 @@ def test_mimic_joint_follows_source(assets: dict[str, Path]) -> None:
     src, mim = s.hand_qpos[:, _idx(b, "f_j1")], s.hand_qpos[:, _idx(b, "f_j2")]
     np.testing.assert_allclose(src, [0.8, 1.2], atol=0.01)
     assert np.abs(mim - (0.8 * src + 0.05)).max() < 0.01
+    assert np.abs(mim - (0.8 * src + 0.05)).max() < 1e-3  # settled: far tighter
     b.close()
 
 
@@ -467,4 +469,22 @@ def test_builtin_assets_load_and_rest(assets: dict[str, Path]) -> None:
     fz = c.force[:, c.body_index("object/bottom"), c.target_index("platform"), 2]
     fz = fz + c.force[:, c.body_index("object/top"), c.target_index("platform"), 2]
     np.testing.assert_allclose(fz, sum(spec.object.masses) * G, rtol=0.05)
+    b.close()
+
+
+def test_written_state_link_poses_match_physx(assets: dict[str, Path]) -> None:
+    """Right after set_state link poses come from float64 kinematics; they agree with PhysX's."""
+    b = SapienBackend(_spec(assets), 2)
+    s = b.get_state()
+    s.hand_qpos[:] += np.random.default_rng(2).uniform(-0.3, 0.3, s.hand_qpos.shape)
+    s.object_angle[:] = [0.3, 1.1]
+    b.set_state(s)
+    names = [n for n in b._envs[0].links]
+    pos, quat = b.link_poses(names)
+    for i, env in enumerate(b._envs):
+        for k, nm in enumerate(names):
+            p = env.links[nm].entity_pose
+            np.testing.assert_allclose(pos[i, k], p.p, atol=2e-6, err_msg=nm)
+            d = min(np.abs(quat[i, k] - p.q).max(), np.abs(quat[i, k] + p.q).max())
+            assert d < 2e-6, nm
     b.close()

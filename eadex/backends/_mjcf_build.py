@@ -32,14 +32,15 @@ Choices (documented so the other backends can match them):
   group vs the palm group, and (without ``spec.hand_self_collision``) every pair of one hand.
   Parent/child pairs are filtered by MuJoCo as usual. Hands always collide with each other.
 * Gravity compensation ``body.gravcomp = spec.gravity_compensation`` on every hand body.
-* Friction: hands and object sliding 1.0 (torsional 0.005, rolling 1e-4, MuJoCo defaults);
-  platform ``spec.platform.friction``; MuJoCo combines a pair with the max.
+* Friction: hands, object and ground sliding 1.0 (torsional 0.005, rolling 1e-4, MuJoCo
+  defaults); platform ``spec.platform.friction``; MuJoCo combines a pair with the max.
+  Contacts with the ground plane are simulated but not reported (no ContactReport column).
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -50,6 +51,7 @@ from eadex.math3d import quat_normalize
 from eadex.scene import SceneSpec, default_wrist_pose
 
 HAND_FRICTION = (1.0, 0.005, 0.0001)
+GROUND_FRICTION = (1.0, 0.005, 0.0001)
 OBJECT_FRICTION = (1.0, 0.005, 0.0001)
 #: columns of the contact report, by geom kind
 COL_BOTTOM, COL_TOP, COL_PLATFORM, COL_HAND = 0, 1, 2, 3
@@ -81,7 +83,6 @@ class BuiltScene:
     geom_col: np.ndarray  # (ngeom,) contact-report column when this geom is the target, -1 if none
     qpos_init: np.ndarray  # (nq,)
     ctrl_init: np.ndarray  # (nu,)
-    mimic: list[tuple[int, int, float, float]] = field(default_factory=list)  # (state idx, src idx, mult, off)
 
 
 _COMPILER_TAG = (
@@ -147,7 +148,7 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
     # a diverged env keeps its garbage (protocol) instead of MuJoCo silently resetting it to qpos0
     root.option.disableflags |= getattr(mujoco.mjtDisableBit, "mjDSBL_AUTORESET", 0)
     wb = root.worldbody
-    wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=HAND_FRICTION)
+    wb.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=GROUND_FRICTION)
     p = spec.platform
     wb.add_geom(
         name="platform",
@@ -264,7 +265,6 @@ def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) 
 
     qpos = model.qpos0.copy()
     ctrl = np.zeros(model.nu)
-    mimic: list[tuple[int, int, float, float]] = []
     off = 0
     for i, hand in enumerate(spec.hands):
         lim = limits[off : off + len(hand.actuated_joints)]
@@ -273,7 +273,6 @@ def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) 
         qall = dict(zip(hand.actuated_joints, q))
         for m in hand.mimic:
             qall[m.joint] = m.multiplier * qall[m.source] + m.offset
-            mimic.append((off_state(jn, hand, m.joint), off_state(jn, hand, m.source), m.multiplier, m.offset))
         for j in allj:
             qpos[model.jnt_qposadr[model.joint(hand.qualify(j)).id]] = qall[j]
         ctrl[aid[off : off + len(q)]] = q
@@ -301,10 +300,4 @@ def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) 
         geom_col=geom_col,
         qpos_init=qpos,
         ctrl_init=ctrl,
-        mimic=mimic,
     )
-
-
-def off_state(names: list[str], hand: HandConfig, joint: str) -> int:
-    """Index of ``hand``'s ``joint`` in the qualified state joint list ``names``."""
-    return names.index(hand.qualify(joint))

@@ -9,8 +9,9 @@ of a diverged env) and keeps its PD targets, so a trajectory depends only on sta
 ``contacts`` run ``mj_forward`` first (lazily, once per step, threaded; it does not change the
 trajectory since the next ``mj_step`` recomputes everything from qpos/qvel).
 
-Divergence (``step`` mask): MuJoCo's own bad-qpos/qvel/qacc warnings during the step (MuJoCo
-then resets that env's data itself), any non-finite value, or ``|qvel| > MAX_QVEL``.
+Divergence (``step`` mask): MuJoCo's own bad-qpos/qvel/qacc warnings during the step, any
+non-finite value, ``|qvel| > MAX_QVEL`` or ``|qpos| > MAX_QPOS``. MuJoCo's autoreset is disabled in the model, so a
+diverged env keeps its garbage until ``set_state``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from eadex.scene import SceneSpec
 
 #: |qvel| (rad/s or m/s) above which an env counts as exploded
 MAX_QVEL = 1.0e3
+#: |qpos| (m, rad or quaternion component) above which an env counts as exploded
+MAX_QPOS = 1.0e4
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -72,6 +75,7 @@ class MujocoBackend:
         bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
         self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
         self._rng = np.random.default_rng(spec.seed)
+        self._bad = np.zeros(self.num_envs, dtype=bool)
         self._stale = False  # derived quantities lag qpos/qvel (after step, before mj_forward)
         self._closed = False
 
@@ -158,7 +162,9 @@ class MujocoBackend:
             d.qpos[b.hinge_qpos_adr] = ang[r]
             d.qvel[b.hinge_dof_adr] = angv[r]
             d.ctrl[:] = ctrl if np.all(np.isfinite(ctrl)) else b.ctrl_init
-            mujoco.mj_forward(self.model, d)
+        self._run(self._forward_range, ids)
+        for r, i in enumerate(ids):
+            d = self._datas[i]
             self._angvel_cache[i] = (
                 np.array(d.qvel[fd + 3 : fd + 6]),
                 np.array(d.qpos[fq + 3 : fq + 7]),
@@ -175,22 +181,33 @@ class MujocoBackend:
             self._datas[i].ctrl[aid] = t[r]
 
     # ------------------------------------------------------------------ stepping
-    def _step_range(self, envs: range) -> None:
+    def _step_range(self, envs: Sequence[int]) -> None:
+        """Step envs and flag divergence (in the worker: the checks run in parallel too)."""
         m, n = self.model, self.spec.substeps
         for i in envs:
-            mujoco.mj_step(m, self._datas[i], nstep=n)
+            d = self._datas[i]
+            before = sum(d.warning[w].number for w in _BAD_WARNINGS)
+            mujoco.mj_step(m, d, nstep=n)
+            # max() propagates NaN and a NaN comparison is False: non-finite values fail too
+            ok = np.abs(d.qvel).max() <= MAX_QVEL and np.abs(d.qpos).max() <= MAX_QPOS
+            self._bad[i] = not ok or sum(d.warning[w].number for w in _BAD_WARNINGS) != before
 
-    def _forward_range(self, envs: range) -> None:
+    def _forward_range(self, envs: Sequence[int]) -> None:
         m = self.model
         for i in envs:
             mujoco.mj_forward(m, self._datas[i])
 
-    def _run(self, fn: Callable[[range], None]) -> None:
-        """Apply ``fn`` to every env chunk, in the pool when there is one."""
-        if self._pool is None:
-            fn(range(self.num_envs))
+    def _run(self, fn: Callable[[Sequence[int]], None], ids: np.ndarray | None = None) -> None:
+        """Apply ``fn`` to chunks of the env ids (all envs by default), in the pool when there is one."""
+        if ids is None:
+            chunks: list[Sequence[int]] = list(self._chunks)
         else:
-            list(self._pool.map(fn, self._chunks))
+            chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
+        if self._pool is None or len(chunks) < 2:
+            for c in chunks:
+                fn(c)
+        else:
+            list(self._pool.map(fn, chunks))
 
     def _ensure_forward(self) -> None:
         """Recompute poses/contacts of the current state after a step (mj_step leaves them one
@@ -202,16 +219,10 @@ class MujocoBackend:
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
         self._check_open()
-        before = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
+        self._bad = np.zeros(self.num_envs, dtype=bool)
         self._run(self._step_range)
         self._stale = True
-        after = np.array([[d.warning[w].number for w in _BAD_WARNINGS] for d in self._datas])
-        bad = np.any(after != before, axis=1)
-        for i, d in enumerate(self._datas):
-            if not bad[i]:
-                qv = d.qvel
-                bad[i] = not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(qv)) and np.abs(qv).max() <= MAX_QVEL)
-        return bad
+        return self._bad
 
     # ------------------------------------------------------------------ queries
     def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:

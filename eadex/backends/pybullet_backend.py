@@ -101,6 +101,8 @@ class _Hand:
     flim: np.ndarray
     lower: np.ndarray  # (n,) joint limits per DoF (±inf where unlimited)
     upper: np.ndarray
+    mimic_jac: np.ndarray  # (M, n) rows e_mimic − mult·e_source of the coupling constraints
+    mimic_flim: np.ndarray  # (M,) most torque a coupling applies (the finger force limit)
     links: dict[str, int] = field(default_factory=dict)  # unqualified link name -> link index (base -1)
     collision_links: list[str] = field(default_factory=list)
 
@@ -274,11 +276,11 @@ class PybulletBackend:
             for jn in h.actuated_joints:
                 g = h.gains_of(jn)
                 kp[dof_of[jn]], kv[dof_of[jn]], fl[dof_of[jn]] = g.kp, g.kv, g.force_limit
-            for m in h.mimic:
+            jac = np.zeros((len(h.mimic), n))
+            for r, m in enumerate(h.mimic):
                 if m.source not in h.actuated_joints:
                     raise ValueError(f"{h.name}/{h.side}: mimic {m.joint!r} source {m.source!r} is not actuated")
-                g = h.gains_fingers
-                kp[dof_of[m.joint]], kv[dof_of[m.joint]], fl[dof_of[m.joint]] = g.kp, g.kv, g.force_limit
+                jac[r, dof_of[m.joint]], jac[r, dof_of[m.source]] = 1.0, -m.multiplier
             lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
             for jn, ji in info.items():
                 damp[dof_of[jn]] = ji[6]
@@ -301,6 +303,8 @@ class PybulletBackend:
                 flim=fl,
                 lower=lower,
                 upper=upper,
+                mimic_jac=jac,
+                mimic_flim=np.full(len(h.mimic), h.gains_fingers.force_limit),
                 links={nm: i for i, nm in ln},
             )
             hand.collision_links = [nm for i, nm in ln if p.getCollisionShapeData(body, i, **kw)]
@@ -545,44 +549,38 @@ class PybulletBackend:
 
     # ------------------------------------------------------------------ stepping
     def _apply_pd(self, c: int, hand: _Hand, target: np.ndarray) -> None:
-        """Set one hand's velocity servos (implicit PD) and gravity-compensation torques for the next step."""
+        """Stable-PD, mimic-coupling and gravity-compensation torques of one hand for the next physics step."""
         kw = {"physicsClientId": c}
         dt = self.spec.timestep
         q, qd = self._hand_q(c, hand)
         n = len(q)
+        # targets clipped to the joint limits: the implicit PD then stops a joint at its limit
+        # instead of driving it through Bullet's (after-the-fact) limit constraint
         qt = q.copy()
-        vt = np.zeros(n)
-        qt[hand.act_dof] = target
-        if len(hand.mimic_dof):
-            qt[hand.mimic_dof] = hand.mimic_mult * q[hand.mimic_src] + hand.mimic_off
-            vt[hand.mimic_dof] = hand.mimic_mult * qd[hand.mimic_src]
+        qt[hand.act_dof] = np.clip(target, hand.lower[hand.act_dof], hand.upper[hand.act_dof])
         zeros = [0.0] * n
         ql = q.tolist()
         bias = np.asarray(p.calculateInverseDynamics(hand.body, ql, qd.tolist(), zeros, **kw))
         comp = self.spec.gravity_compensation
-        tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else zeros
+        tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else np.zeros(n)
         mass = np.asarray(p.calculateMassMatrix(hand.body, ql, **kw))
-        kv = hand.kv + hand.damping
-        err = qt - q
-        # implicit PD, free motion: (M + dt·kv) q̈ = kp (e − dt q̇) + kv (q̇* − q̇) + τ_gc − bias
-        spring = hand.kp * (err - dt * qd)
-        qdd = np.linalg.solve(mass + dt * np.diag(kv), spring + kv * (vt - qd) + tgc - bias)
-        vel = qd + dt * qdd
-        tau_free = spring + kv * (vt - qd - dt * qdd)
-        cap = np.maximum(np.abs(hand.kp * err + kv * (vt - qd)), np.abs(tau_free))
-        if len(hand.mimic_dof):
-            # mimic: end-of-step position mult·q_src' + offset exactly, with the finger force limit
-            src_end = q[hand.mimic_src] + dt * vel[hand.mimic_src]
-            vel[hand.mimic_dof] = (hand.mimic_mult * src_end + hand.mimic_off - q[hand.mimic_dof]) / dt
-            cap[hand.mimic_dof] = hand.flim[hand.mimic_dof]
-        # never drive a joint past its limit within the step (Bullet's limit rows only act after)
-        vel = np.clip(vel, (hand.lower - q) / dt, (hand.upper - q) / dt)
-        cap = np.minimum(cap, hand.flim)
-        p.setJointMotorControlArray(
-            hand.body, hand.dof_joints, p.VELOCITY_CONTROL, targetVelocities=vel.tolist(), forces=cap.tolist(), **kw
-        )
-        if comp:
-            p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=list(tgc), **kw)
+        kp, kv = hand.kp, hand.kv + hand.damping
+        spring = kp * (qt - q - dt * qd)
+        a = mass + dt * np.diag(kv)
+        rhs = spring - kv * qd + tgc - bias
+        m = len(hand.mimic_dof)
+        if m:
+            # mimic rows: J_c (q + dt q̇ + dt² q̈) = offset, force J_cᵀ λ on mimic and source (an equality)
+            jc = hand.mimic_jac
+            b = (hand.mimic_off - jc @ (q + dt * qd)) / (dt * dt)
+            kkt = np.block([[a, -jc.T], [jc, np.zeros((m, m))]])
+            sol = np.linalg.solve(kkt, np.concatenate([rhs, b]))
+            qdd, lam = sol[:n], np.clip(sol[n:], -hand.mimic_flim, hand.mimic_flim)
+        else:
+            qdd, lam = np.linalg.solve(a, rhs), np.zeros(0)
+        tau_pd = np.clip(spring - kv * (qd + dt * qdd), -hand.flim, hand.flim)
+        tau = tau_pd + tgc + (hand.mimic_jac.T @ lam if m else 0.0)
+        p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), **kw)
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""

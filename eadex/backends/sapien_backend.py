@@ -59,7 +59,7 @@ RESTITUTION = 0.0
 #: holding a static load (0.036 m/s on a still wrist under gravity); PGS reports ~1e-7.
 USE_TGS = False
 #: persistent contact manifolds (PCM) carry contact points across steps, also across set_state
-USE_PCM = False
+USE_PCM = True
 #: PhysX "enhanced determinism": measured no effect on set_state replays (see module docstring), so off
 ENHANCED_DETERMINISM = False
 #: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
@@ -126,6 +126,26 @@ def _collision_only(urdf: str) -> Iterator[str]:
         yield str(path)
 
 
+def _urdf_dfs_links(urdf: str) -> list[str]:
+    """Link names in depth-first order, children in joint document order (MuJoCo's body order)."""
+    root = ET.parse(urdf).getroot()
+    children: dict[str, list[str]] = {}
+    has_parent = set()
+    for j in root.findall("joint"):
+        parent, child = j.find("parent"), j.find("child")
+        if parent is None or child is None:
+            continue
+        children.setdefault(parent.get("link", ""), []).append(child.get("link", ""))
+        has_parent.add(child.get("link", ""))
+    stack = [lk.get("name", "") for lk in root.findall("link") if lk.get("name") not in has_parent][::-1]
+    out: list[str] = []
+    while stack:
+        name = stack.pop()
+        out.append(name)
+        stack += children.get(name, [])[::-1]
+    return out
+
+
 def _collision_words(spec: SceneSpec) -> dict[str, list[int]]:
     """PhysX filter words per qualified hand link: SAPIEN kills a pair when ``word2 & word2 != 0``
     and ``word3`` is equal, so each (hand, group) gets a bit; palm links carry their fingers' bits."""
@@ -153,6 +173,85 @@ def _collision_words(spec: SceneSpec) -> dict[str, list[int]]:
             words[hand.qualify(link)] = [1, 1, w2, 1]
         words[f"{hand.side}/*"] = [1, 1, whole, 1]  # links missing from the table (own group)
     return words
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of two wxyz quaternions (float64)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def _qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vector ``v`` by unit quaternion ``q`` (wxyz)."""
+    u = q[1:]
+    t = 2.0 * np.cross(u, v)
+    return v + q[0] * t + np.cross(u, t)
+
+
+def _pose64(pose: sapien.Pose) -> tuple[np.ndarray, np.ndarray]:
+    """A SAPIEN pose as float64 (position, unit wxyz)."""
+    q = np.asarray(pose.q, dtype=np.float64)
+    return np.asarray(pose.p, dtype=np.float64), q / np.linalg.norm(q)
+
+
+@dataclass(frozen=True)
+class _FkLink:
+    """One articulation link for float64 forward kinematics: child = parent * pip * J(q) * pic^-1."""
+
+    name: str  # qualified
+    parent: int  # index in the articulation's link list, -1 for the root
+    pip: tuple[np.ndarray, np.ndarray]
+    pic_inv: tuple[np.ndarray, np.ndarray]
+    kind: str  # "fixed", "revolute" or "prismatic"
+    dof: int  # index into the articulation's qpos (-1 for fixed)
+
+
+def _fk_table(art: physx.PhysxArticulation, prefix: str) -> list[_FkLink]:
+    """Kinematic table of ``art`` (links in articulation order, parents first)."""
+    names = [lk.name for lk in art.links]
+    dofs = {j.name: k for k, j in enumerate(art.get_active_joints())}
+    out = []
+    for lk in art.links:
+        j = lk.joint
+        parent = -1 if j.parent_link is None else names.index(j.parent_link.name)
+        p, q = _pose64(j.pose_in_child)
+        pic_inv = (-_qrot(q * [1, -1, -1, -1], p), q * np.array([1.0, -1.0, -1.0, -1.0]))
+        kind = "revolute" if j.type.startswith("revolute") else str(j.type)
+        if kind not in ("revolute", "prismatic"):
+            kind = "fixed"
+        out.append(_FkLink(prefix + lk.name, parent, _pose64(j.pose_in_parent), pic_inv, kind, dofs.get(j.name, -1)))
+    return out
+
+
+def _fk(
+    table: list[_FkLink], root: tuple[np.ndarray, np.ndarray], q: np.ndarray
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """World poses (float64) of every link from the root pose and joint positions."""
+    poses: list[tuple[np.ndarray, np.ndarray]] = []
+    out = {}
+    for e in table:
+        if e.parent < 0:
+            p, r = root
+        else:
+            p, r = poses[e.parent]
+            p, r = p + _qrot(r, e.pip[0]), _qmul(r, e.pip[1])
+            if e.kind == "revolute":
+                a = 0.5 * float(q[e.dof])
+                r = _qmul(r, np.array([np.cos(a), np.sin(a), 0.0, 0.0]))
+            elif e.kind == "prismatic":
+                p = p + _qrot(r, np.array([float(q[e.dof]), 0.0, 0.0]))
+            p, r = p + _qrot(r, e.pic_inv[0]), _qmul(r, e.pic_inv[1])
+        poses.append((p, r))
+        out[e.name] = (p, r)
+    return out
 
 
 class SapienBackend:
@@ -300,7 +399,10 @@ class SapienBackend:
             act += [hand.qualify(j) for j in hand.actuated_joints]
             lim = np.array([env0.hand_joints[h][pos[j]].get_limits()[0] for j in hand.actuated_joints])
             limits.append(lim.astype(np.float64))
-            link_names += [hand.qualify(lk.name) for lk in art.links if len(lk.collision_shapes) > 0]
+            shaped = {lk.name for lk in art.links if len(lk.collision_shapes) > 0}
+            link_names += [hand.qualify(n) for n in _urdf_dfs_links(str(hand.urdf)) if n in shaped]
+        self._fk_hands = [_fk_table(env0.hands[h], f"{hand.side}/") for h, hand in enumerate(spec.hands)]
+        self._fk_obj = _fk_table(env0.obj, "object/")
         self.hand_joint_names: tuple[str, ...] = tuple(jn)
         self.actuated_joint_names: tuple[str, ...] = tuple(act)
         self.actuated_limits: np.ndarray = np.concatenate(limits, axis=0)
@@ -543,10 +645,25 @@ class SapienBackend:
         pos = np.zeros((self.num_envs, len(names), 3))
         quat = np.zeros((self.num_envs, len(names), 4))
         for i, env in enumerate(self._envs):
+            if env.written is not None:  # exact float64 poses of the state just written
+                fk = self._written_fk(env, env.written)
+                for k, nm in enumerate(names):
+                    pos[i, k], quat[i, k] = fk[nm]
+                continue
             for k, nm in enumerate(names):
                 p = env.links[nm].entity_pose
                 pos[i, k], quat[i, k] = p.p, p.q
         return pos, quat
+
+    def _written_fk(self, env: _Env, w: SimState) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Link poses of a written (not yet stepped) state, in float64 from its own numbers."""
+        out = _fk(self._fk_obj, (w.object_pos[0], w.object_quat[0]), w.object_angle)
+        out["object/bottom"] = (w.object_pos[0].copy(), w.object_quat[0].copy())
+        for h, art in enumerate(env.hands):
+            q = np.zeros(self._dof[h])
+            q[self._state_idx[h]] = w.hand_qpos[0, self._state_off[h] : self._state_off[h + 1]]
+            out.update(_fk(self._fk_hands[h], _pose64(art.get_root_pose()), q))
+        return out
 
     def contacts(self) -> ContactReport:
         """Normal contact forces of the last substep per (env, row body, target), world frame."""
@@ -586,9 +703,15 @@ class SapienBackend:
         if cells:
             idx = np.asarray(cells, dtype=np.int64)
             f = np.asarray(imps, dtype=np.float64) * inv_dt
+            pts = np.asarray(poss, dtype=np.float64)
+            # PhysX lists contacts in an order that can differ between identical scenes: sum in a
+            # canonical order (cell, position, impulse) so equal contact sets give equal sums
+            order = np.lexsort((*f.T[::-1], *pts.T[::-1], idx))
+            idx, f, pts = idx[order], f[order], pts[order]
+            signs = list(np.asarray(signs)[order])
             w = np.linalg.norm(f, axis=1)
             np.add.at(force.reshape(-1, 3), idx, f * np.asarray(signs)[:, None])
-            np.add.at(wpos.reshape(-1, 3), idx, np.asarray(poss, dtype=np.float64) * w[:, None])
+            np.add.at(wpos.reshape(-1, 3), idx, pts * w[:, None])
             np.add.at(wsum.reshape(-1), idx, w)
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]

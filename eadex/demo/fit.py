@@ -124,7 +124,9 @@ class HandFitter:
         if not self.analytic:
             return self._autodiff_jac(x, tgt, left)
         b = x.shape[0]
-        kp, jk = self.model.keypoints_and_jacobian(x[:, :3], x[:, 3:48], x[:, 48:], left)  # type: ignore[attr-defined]
+        shape = None if self.shape is None else self.shape.expand(b, -1)
+        kp, jk = self.model.keypoints_and_jacobian(  # type: ignore[attr-defined]
+            x[:, :3], x[:, 3:48], x[:, 48:], left, shape)
         sw = self.sqrt_w[None, :, None]
         r = torch.cat([((kp - tgt) * sw).reshape(b, -1), self.sqrt_lam * x[:, 3:48]], 1)
         jac = torch.cat([(jk * sw[..., None]).reshape(b, -1, NUM_PARAMS), self._prior_jac.expand(b, -1, -1)], 1)

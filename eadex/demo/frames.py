@@ -138,6 +138,7 @@ def _rs() -> Any:
 
 
 def _rs_frames(pipe: Any, rs: Any, max_frames: int | None, timeout_ms: int) -> Iterator[Frame]:
+    """Aligned frames from a started live pipeline."""
     align = rs.align(rs.stream.color)
     profile = pipe.get_active_profile()
     scale = profile.get_device().first_depth_sensor().get_depth_scale()
@@ -181,8 +182,39 @@ class RealSenseSource:
             pipe.stop()
 
 
+def align_depth_to_color(
+    depth_m: np.ndarray, kd: Intrinsics, kc: Intrinsics, rot: np.ndarray, trans: np.ndarray
+) -> np.ndarray:
+    """Re-project a depth image (m) into the colour camera (z-buffered splat); 0 where nothing lands.
+
+    ``rot``/``trans`` map depth-camera points into the colour camera (``x_c = R x_d + t``).
+    """
+    v, u = np.nonzero(depth_m > 0)
+    z = depth_m[v, u].astype(np.float64)
+    pts = np.stack([(u - kd.cx) * z / kd.fx, (v - kd.cy) * z / kd.fy, z], 1) @ rot.T + trans
+    ok = pts[:, 2] > 0
+    pts = pts[ok]
+    uc = np.round(kc.fx * pts[:, 0] / pts[:, 2] + kc.cx).astype(np.int64)
+    vc = np.round(kc.fy * pts[:, 1] / pts[:, 2] + kc.cy).astype(np.int64)
+    inside = (uc >= 0) & (uc < kc.width) & (vc >= 0) & (vc < kc.height)
+    out = np.full((kc.height, kc.width), np.inf)
+    np.minimum.at(out, (vc[inside], uc[inside]), pts[inside, 2])
+    out[np.isinf(out)] = 0.0
+    return out.astype(np.float32)
+
+
+def _intr(p: Any) -> Intrinsics:
+    i = p.as_video_stream_profile().get_intrinsics()
+    return Intrinsics(i.fx, i.fy, i.ppx, i.ppy, i.width, i.height)
+
+
 class BagSource:
-    """Frames played back from a RealSense ``.bag`` recording, no camera needed, as fast as read."""
+    """Frames played back from a RealSense recording (``.bag`` or rosbag2 ``.db3``), no camera needed.
+
+    Reads the recorded sensors directly in non-real-time mode (the pipeline drops the first frames
+    of a recording at random), pairs colour and depth by timestamp and aligns depth to colour with
+    the recorded extrinsics (:func:`align_depth_to_color`).
+    """
 
     def __init__(self, path: str | Path, max_frames: int | None = None) -> None:
         self.path = Path(path)
@@ -191,18 +223,90 @@ class BagSource:
         self.max_frames = max_frames
 
     def __iter__(self) -> Iterator[Frame]:
+        import collections
+        import threading
+
         rs = _rs()
-        pipe, cfg = rs.pipeline(), rs.config()
-        cfg.enable_device_from_file(str(self.path), repeat_playback=False)
         try:
-            profile = pipe.start(cfg)
+            dev = rs.context().load_device(str(self.path))
         except RuntimeError as e:
             raise ValueError(f"{self.path}: cannot play back as a RealSense recording ({e})") from e
-        profile.get_device().as_playback().set_real_time(False)
+        pb = dev.as_playback()
+        pb.set_real_time(False)
+        chosen: dict[str, tuple[Any, Any]] = {}
+        for sensor in dev.query_sensors():
+            for prof in sensor.get_stream_profiles():
+                for key, st in (("depth", rs.stream.depth), ("color", rs.stream.color)):
+                    if prof.stream_type() == st and key not in chosen:
+                        chosen[key] = (sensor, prof)
+        if set(chosen) != {"depth", "color"}:
+            raise ValueError(f"{self.path}: recording needs colour and depth streams, found {sorted(chosen)}")
+        dsensor, dprof = chosen["depth"]
+        scale = dsensor.as_depth_sensor().get_depth_scale() if dsensor.is_depth_sensor() else 0.001
+        kd, kc = _intr(dprof), _intr(chosen["color"][1])
+        ex = dprof.get_extrinsics_to(chosen["color"][1])
+        rot = np.asarray(ex.rotation, np.float64).reshape(3, 3).T  # librealsense stores column-major
+        trans = np.asarray(ex.translation, np.float64)
+        identity = np.allclose(rot, np.eye(3)) and np.allclose(trans, 0) and kd == kc
+        buf: collections.deque[tuple[str, float, np.ndarray, Any]] = collections.deque()
+        lock = threading.Lock()
+
+        def on_frame(f: Any) -> None:
+            st = "depth" if f.get_profile().stream_type() == rs.stream.depth else "color"
+            arr = np.asanyarray(f.get_data()).copy()
+            with lock:
+                buf.append((st, f.get_timestamp() / 1000.0, arr, f.get_profile().format()))
+
+        sensors = {id(s): s for s, _ in chosen.values()}
+        for key in ("depth", "color"):
+            s, p = chosen[key]
+            s.open(p)
+        pb.pause()  # start every sensor before playback reads the first frames
+        for s in sensors.values():
+            s.start(on_frame)
+        pb.resume()
+        pending: dict[str, list[tuple[float, np.ndarray, Any]]] = {"depth": [], "color": []}
+        n, idle, paused = 0, 0, False
+        tol = 0.5 / max(dprof.fps(), 1)
         try:
-            yield from _rs_frames(pipe, rs, self.max_frames, 1000)
+            while self.max_frames is None or n < self.max_frames:
+                with lock:
+                    item = buf.popleft() if buf else None
+                    backlog = len(buf)
+                if paused and backlog < 4:
+                    pb.resume()
+                    paused = False
+                if item is None:
+                    if pb.current_status() == rs.playback_status.stopped or idle > 200:
+                        break
+                    idle += 1
+                    threading.Event().wait(0.005)
+                    continue
+                idle = 0
+                if backlog > 16 and not paused:  # the consumer is slower than playback: wait for it
+                    pb.pause()
+                    paused = True
+                st, ts, arr, fmt = item
+                pending[st].append((ts, arr, fmt))
+                while pending["depth"] and pending["color"]:
+                    (td, d, _), (tc, c, cfmt) = pending["depth"][0], pending["color"][0]
+                    if abs(td - tc) > tol:  # drop the older unmatched frame
+                        pending["depth" if td < tc else "color"].pop(0)
+                        continue
+                    pending["depth"].pop(0)
+                    pending["color"].pop(0)
+                    depth = d.astype(np.float32) * np.float32(scale)
+                    if not identity:
+                        depth = align_depth_to_color(depth, kd, kc, rot, trans)
+                    color = c[..., ::-1].copy() if cfmt == rs.format.bgr8 else c
+                    yield Frame(np.ascontiguousarray(color), depth, kc, tc)
+                    n += 1
         finally:
-            pipe.stop()
+            if paused:
+                pb.resume()
+            for s in sensors.values():
+                s.stop()
+                s.close()
 
 
 def write_recording(frames: Iterable[Frame], path: str | Path) -> int:

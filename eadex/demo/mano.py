@@ -26,7 +26,7 @@ import scipy.sparse
 import torch
 
 from eadex.demo.constants import MANO_TIP_VERTICES, NUM_MANO_JOINTS
-from eadex.demo.skeleton import axis_angle_to_matrix
+from eadex.demo.skeleton import axis_angle_to_matrix, right_jacobian_so3
 
 NUM_VERTICES = 778
 _REQUIRED: dict[str, tuple[int, ...]] = {
@@ -196,6 +196,79 @@ class ManoLayer:
         """(B, 21, 3) keypoints only (skins just the 5 tip vertices); ``left`` is ignored (one side)."""
         return self.forward(rot, pose, trans, shape, []).keypoints
 
+    def keypoints_and_jacobian(
+        self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor,
+        left: torch.Tensor | None = None, shape: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Keypoints (B, 21, 3) and their exact Jacobian (B, 21, 3, 51) w.r.t. [rot | pose | trans].
+
+        Joints: rotations about each ancestor joint. Tips (LBS vertices): every skinning transform
+        below a joint rotates about it, plus the derivative of the pose blend shapes.
+        """
+        b, dt = rot.shape[0], rot.dtype
+        if shape is None:
+            shape = rot.new_zeros(b, 10)
+        full = pose if self.flat_hand_mean else pose + self.hands_mean
+        aa = torch.cat([rot[:, None], full.reshape(b, 15, 3)], 1)
+        rmat = axis_angle_to_matrix(aa)
+        v_shaped = self._v_shaped(shape)
+        joints = torch.einsum("jv,bvc->bjc", self.j_regressor, v_shaped)
+        eye = torch.eye(3, dtype=dt)
+        feat = (rmat[:, 1:] - eye).reshape(b, 135)
+        pd = self.posedirs[self.tips]  # (5, 3, 135)
+        x = v_shaped[:, self.tips] + torch.einsum("vcp,bp->bvc", pd, feat)  # (B, 5, 3)
+        g_r: list[torch.Tensor] = [rmat[:, 0]]
+        g_t: list[torch.Tensor] = [joints[:, 0]]
+        for j in range(1, NUM_MANO_JOINTS):
+            p = self.parents[j]
+            g_t.append(g_t[p] + (g_r[p] @ (joints[:, j] - joints[:, p])[..., None])[..., 0])
+            g_r.append(g_r[p] @ rmat[:, j])
+        gr, gt = torch.stack(g_r, 1), torch.stack(g_t, 1)
+        at = gt - (gr @ joints[..., None])[..., 0]
+        y = torch.einsum("bjcd,bvd->bvjc", gr, x) + at[:, None]  # (B, 5, 16, 3) tip under each transform
+        w = self.weights[self.tips]  # (5, 16)
+        tips = torch.einsum("vj,bvjc->bvc", w, y)
+        kp = torch.cat([gt, tips], 1) + trans[:, None]
+        jr = right_jacobian_so3(aa)  # (B, 16, 3, 3)
+        wmat = gr @ jr  # world-frame rotation axes per parameter, (B, 16, 3, 3)
+        anc, desc = self._ancestry()
+        # joints: d p_k / d a_i = W_i[:, c] x (p_k - p_i) for strict ancestors i of k
+        dj = (gt[:, :, None] - gt[:, None]) * anc[None, :, :, None]  # (B, 16 k, 16 i, 3)
+        # tips: sum_j w_j [i <= j] (y_j - p_i)
+        wd = w @ desc.T  # (5, 16 i): sum_j w_j [i ancestor-or-self of j]
+        sy = torch.einsum("vj,ij,bvjc->bvic", w, desc, y)
+        dt_ = sy - wd[None, :, :, None] * gt[:, None]  # (B, 5, 16, 3)
+        d = torch.cat([dj, dt_], 1)  # (B, 21, 16, 3)
+        jac = torch.linalg.cross(wmat.transpose(-1, -2)[:, None], d[..., None, :].expand(-1, -1, -1, 3, -1))
+        jac = jac.transpose(-1, -2)  # (B, 21, 16, 3 xyz, 3 param)
+        # pose blend shapes: d tip / d a_i = (sum_j w_j G_j) P_i dvec(R_i)/da_i, dR/da_k = R [J_r e_k]x
+        k = jr[:, 1:].transpose(-1, -2)  # (B, 15, 3 param, 3)
+        z = torch.zeros_like(k[..., 0])
+        skew = torch.stack([z, -k[..., 2], k[..., 1], k[..., 2], z, -k[..., 0], -k[..., 1], k[..., 0], z], -1)
+        dr = rmat[:, 1:, None] @ skew.reshape(b, 15, 3, 3, 3)  # (B, 15, 3 param, 3, 3)
+        dfeat = dr.reshape(b, 15, 3, 9)
+        rw = torch.einsum("vj,bjcd->bvcd", w, gr)  # (B, 5, 3, 3)
+        blend = torch.einsum("bvcd,vdie,bike->bvick", rw, pd.reshape(5, 3, 15, 9), dfeat)  # (B, 5, 15, 3, 3)
+        jac = jac.clone()
+        jac[:, NUM_MANO_JOINTS:, 1:] = jac[:, NUM_MANO_JOINTS:, 1:] + blend
+        out = torch.cat([jac.permute(0, 1, 3, 2, 4).reshape(b, 21, 3, 48),
+                         eye.expand(b, 21, 3, 3)], -1)
+        return kp, out
+
+    def _ancestry(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """anc[k, i] = 1 if i is a strict ancestor of joint k; desc[i, j] = 1 if i is j or an ancestor of j."""
+        if not hasattr(self, "_anc"):
+            n = NUM_MANO_JOINTS
+            anc = np.zeros((n, n))
+            for k in range(n):
+                i = self.parents[k]
+                while i >= 0:
+                    anc[k, i] = 1.0
+                    i = self.parents[i]
+            self._anc = torch.as_tensor(anc, dtype=self.dtype)
+            self._desc = torch.as_tensor(anc.T + np.eye(n), dtype=self.dtype)
+        return self._anc, self._desc
+
 
 class ManoPair:
     """Right and left MANO layers behind the fitter's ``keypoints(..., left)`` protocol."""
@@ -211,6 +284,17 @@ class ManoPair:
         folder = Path(folder)
         return cls(ManoLayer(folder / "MANO_RIGHT.pkl", side="right", **kwargs),
                    ManoLayer(folder / "MANO_LEFT.pkl", side="left", **kwargs))
+
+    def keypoints_and_jacobian(
+        self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor,
+        left: torch.Tensor | None = None, shape: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, 21, 3) keypoints and (B, 21, 3, 51) Jacobian, each hand from its own side's layer."""
+        kr, jr = self.right.keypoints_and_jacobian(rot, pose, trans, None, shape)
+        if left is None or not bool(left.any()):
+            return kr, jr
+        kl, jl = self.left.keypoints_and_jacobian(rot, pose, trans, None, shape)
+        return (torch.where(left[:, None, None], kl, kr), torch.where(left[:, None, None, None], jl, jr))
 
     def keypoints(
         self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor,

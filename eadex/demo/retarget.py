@@ -26,13 +26,31 @@ from functools import lru_cache
 import numpy as np
 import torch
 
+from eadex.demo.arctic import ArcticSequence, ProcessedSequence
+from eadex.demo.contacts import (
+    HumanContacts,
+    PartFrames,
+    from_keypoints,
+    from_processed_links,
+    part_frames,
+    retarget_contacts,
+    surface_samples,
+)
 from eadex.demo.kinematics import Kinematics
-from eadex.hands.config import HandConfig, Side
-from eadex.math3d import mat_to_rpy
+from eadex.demo.retargeted import RetargetedDemo
+from eadex.demo.skeleton import SkeletonHand
+from eadex.demo.smooth import smooth_sequence
+from eadex.hands.config import SIDES, HandConfig, Side
+from eadex.math3d import axis_angle_to_quat, mat_to_rpy, rpy_to_mat
+from eadex.objects.config import ObjectConfig
+from eadex.scene import PlatformSpec
 
 #: MANO keypoints of the index, middle and ring knuckles (present on every robot hand).
 KNUCKLES: tuple[int, int, int] = (1, 4, 10)
 TIPS_MANO: tuple[int, ...] = (16, 17, 18, 19, 20)
+#: ARCTIC's hinge: the top part turns about -z of the object frame, through its origin.
+ARCTIC_HINGE_AXIS: tuple[float, float, float] = (0.0, 0.0, -1.0)
+ARCTIC_FPS = 30.0
 
 
 @dataclass(frozen=True)
@@ -175,8 +193,6 @@ def wrist_and_targets(model: HandModel, human: np.ndarray) -> tuple[np.ndarray, 
     """Robot wrist joints (T, 6) and keypoint targets (T, K, 3) for human keypoints (T, 21, 3)."""
     human = np.asarray(human, dtype=np.float64)
     r_h, m_h = palm_frame(human, model.cfg.side)
-    from eadex.math3d import rpy_to_mat
-
     extra = rpy_to_mat(np.asarray(model.alignment.rpy))
     r_w = r_h @ extra @ model.frame_r.T  # world <- wrist frame
     s = model.scale
@@ -256,3 +272,146 @@ def retarget_side(model: HandModel, human: np.ndarray, opts: RetargetOptions | N
         pk, _ = model.kin.fk(torch.as_tensor(q), model.kp_links)
     err = np.linalg.norm(pk.numpy()[:, model.tip_rows] - targets[:, model.tip_rows], axis=-1)
     return SideResult(model.cfg.side, q, p.numpy(), targets, err, time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Pipeline: a human demonstration (keypoints, object track, contacts) -> RetargetedDemo
+
+
+@dataclass(frozen=True)
+class HumanDemo:
+    """What retargeting consumes: per-side keypoints, the object track and per-link human contacts.
+
+    ``object_frames`` names whose part frames ``contacts`` use (``"eadex:<asset>"`` for built-in
+    assets, ``"arctic:<object>"`` for ARCTIC's own object frames); ``hinge_axis``/``hinge_origin``
+    define the top frame (see :func:`eadex.demo.contacts.part_frames`)."""
+
+    name: str
+    fps: float
+    keypoints: dict[str, np.ndarray]  # side -> (T, 21, 3) MANO order, world
+    object_pos: np.ndarray  # (T, 3)
+    object_quat: np.ndarray  # (T, 4) wxyz
+    object_angle: np.ndarray  # (T,)
+    contacts: dict[str, HumanContacts] | None
+    object_frames: str
+    hinge_axis: tuple[float, float, float]
+    hinge_origin: tuple[float, float, float]
+    rest_height: float = 0.0
+    meta: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames T."""
+        return int(self.object_angle.shape[0])
+
+    def frames(self) -> PartFrames:
+        """World poses of the two part frames per frame."""
+        return part_frames(self.object_pos, self.object_quat, self.object_angle, self.hinge_axis, self.hinge_origin)
+
+
+def human_from_processed(seq: ProcessedSequence, name: str | None = None) -> HumanDemo:
+    """A processed ARCTIC sequence as a :class:`HumanDemo` (ARCTIC object frames, its own contacts)."""
+    obj = (name or seq.name).split("_")[0]
+    fr = part_frames(seq.obj_trans, seq.obj_quat, seq.obj_arti, ARCTIC_HINGE_AXIS)
+    contacts = {s: from_processed_links(seq.contact_links[s], fr) for s in ("left", "right")}
+    kps = {s: np.asarray(seq.joints[s]) for s in ("left", "right")}
+    return HumanDemo(name=name or seq.name, fps=ARCTIC_FPS, keypoints=kps,
+                     object_pos=np.asarray(seq.obj_trans), object_quat=np.asarray(seq.obj_quat),
+                     object_angle=np.asarray(seq.obj_arti), contacts=contacts, object_frames=f"arctic:{obj}",
+                     hinge_axis=ARCTIC_HINGE_AXIS, hinge_origin=(0.0, 0.0, 0.0),
+                     meta={"source": "arctic-processed", "arctic_object": obj})
+
+
+def human_from_sequence(
+    seq: ArcticSequence,
+    obj: ObjectConfig,
+    sigma: float = 2.0,
+    threshold: float = 0.01,
+    skeleton: SkeletonHand | None = None,
+) -> HumanDemo:
+    """A raw-layout sequence on EaDex asset ``obj``: smoothing, skeleton keypoints, contacts vs the part meshes."""
+    if sigma > 0:
+        seq = smooth_sequence(seq, sigma)
+    skel = skeleton or SkeletonHand()
+    kps: dict[str, np.ndarray] = {}
+    for side, h in (("left", seq.left), ("right", seq.right)):
+        with torch.no_grad():
+            kp = skel.keypoints(torch.as_tensor(h.rot), torch.as_tensor(h.pose), torch.as_tensor(h.trans),
+                                torch.full((h.num_frames,), side == "left"))
+        kps[side] = kp.numpy()
+    quat = axis_angle_to_quat(seq.obj.rot)
+    fr = part_frames(seq.obj.trans, quat, seq.obj.arti, obj.hinge_axis, obj.hinge_origin)
+    samples = part_samples(obj)
+    contacts = {s: from_keypoints(kps[s], samples, fr, threshold) for s in kps}
+    return HumanDemo(name=seq.name, fps=seq.fps, keypoints=kps, object_pos=np.asarray(seq.obj.trans), object_quat=quat,
+                     object_angle=np.asarray(seq.obj.arti), contacts=contacts, object_frames=f"eadex:{obj.name}",
+                     hinge_axis=obj.hinge_axis, hinge_origin=obj.hinge_origin, rest_height=obj.rest_height,
+                     meta={"source": "arctic-raw", "smoothing_sigma_frames": sigma, "hand_model": "skeleton"})
+
+
+@lru_cache(maxsize=8)
+def _samples_cached(paths: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
+    b, t = (surface_samples(p, 1500) for p in paths)
+    return b, t
+
+
+def part_samples(obj: ObjectConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Surface samples of the (bottom, top) part meshes in their part frames (cached)."""
+    return _samples_cached((str(obj.part_meshes[0]), str(obj.part_meshes[1])))
+
+
+def platform_offset(human: HumanDemo, platform: PlatformSpec | None = None) -> np.ndarray:
+    """Translation putting frame 0's object on the platform centre (like ``EaDexEnv``'s alignment)."""
+    p = platform or PlatformSpec()
+    return np.array([*p.center_xy, p.top_z + human.rest_height]) - human.object_pos[0]
+
+
+def retarget_demo(
+    human: HumanDemo,
+    hand: str,
+    sides: tuple[str, ...] = ("left", "right"),
+    opts: RetargetOptions | None = None,
+    align_to_platform: bool = True,
+) -> tuple[RetargetedDemo, dict[str, SideResult]]:
+    """Retarget ``human`` to built-in hand ``hand`` on ``sides``: the RetargetedDemo and per-side results."""
+    offset = platform_offset(human) if align_to_platform else np.zeros(3)
+    frames = human.frames()
+    frames = PartFrames(frames.rot, frames.pos + offset)
+    qpos, kps, links, cpos, cpart = [], [], [], [], []
+    results: dict[str, SideResult] = {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # many tiny ops: one thread is fastest and leaves the other core free
+    try:
+        for side in SIDES:
+            if side not in sides:
+                continue
+            model = hand_model(hand, side)
+            res = retarget_side(model, human.keypoints[side] + offset, opts)
+            results[side] = res
+            qpos.append(res.qpos)
+            kps.append(res.keypoints)
+            clinks = model.kin.collision_links()
+            centre, _ = model.kin.collision_centers(clinks)
+            with torch.no_grad():
+                p, r = model.kin.fk(torch.as_tensor(res.qpos), clinks)
+            world = p.numpy() + np.einsum("tkij,kj->tki", r.numpy(), centre)
+            groups = tuple(model.cfg.collision_groups.get(lk, "palm") for lk in clinks)
+            links += [model.cfg.qualify(lk) for lk in clinks]
+            if human.contacts is not None:
+                pos, part = retarget_contacts(human.contacts[side], frames, clinks, groups, world)
+            else:
+                pos, part = np.zeros((human.num_frames, len(clinks), 3)), -np.ones((human.num_frames, len(clinks)), int)
+            cpos.append(pos)
+            cpart.append(part)
+    finally:
+        torch.set_num_threads(threads)
+    demo = RetargetedDemo(
+        name=human.name, hand=hand, sides=tuple(s for s in SIDES if s in sides), fps=float(human.fps),
+        qpos=np.concatenate(qpos, 1), object_pos=human.object_pos + offset, object_quat=np.asarray(human.object_quat),
+        object_angle=np.asarray(human.object_angle, np.float64), keypoints=np.concatenate(kps, 1),
+        contact_links=tuple(links), contact_pos=np.concatenate(cpos, 1), contact_part=np.concatenate(cpart, 1),
+        meta={**human.meta, "object_frames": human.object_frames, "aligned_offset": offset.tolist(),
+              "retarget": {"scale": {s: hand_model(hand, s).scale for s in results},
+                           "alignment": ALIGNMENT.get(hand, Alignment()).__dict__ | {}}},
+    )
+    return demo, results

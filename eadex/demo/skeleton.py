@@ -195,7 +195,8 @@ class SkeletonHand:
         return kp * s[:, None, :]
 
     def keypoints_and_jacobian(
-        self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor, left: torch.Tensor | None = None
+        self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor, left: torch.Tensor | None = None,
+        shape: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Keypoints (B, 21, 3) and their analytic Jacobian (B, 21, 3, 51) w.r.t. [rot | pose | trans]."""
         b = rot.shape[0]

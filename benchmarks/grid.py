@@ -1,0 +1,605 @@
+"""The experiment grid of the paper (Fig. 5, Table 1): hands × objects × seeds × {annealing, fixed weights},
+one Ray task per run, resumable.
+
+Each run trains PPO (``Trainer``) on ``--backend`` and evaluates the policy (``evaluate_run``). Its
+result — status, measured numbers, or the error text and traceback of a run that raised — is
+written atomically to ``OUT/results/{key}.json``; its run folder is ``OUT/runs/{key}``.
+Rerunning the same command skips every run whose result is ``ok`` for the same spec and continues
+an interrupted run from its last checkpoint; failed runs are retried (``--skip-failed`` keeps them).
+After the runs, ``OUT/summary.md`` embeds:
+
+* ``heatmap_anneal.png`` — eval success rate (mean over seeds), hands × objects, with annealing;
+* ``anneal_vs_fixed.png`` — per task and on average, with vs without annealing;
+* ``curves.png`` — training success (recent 200 episodes) and w_imi per epoch;
+* with ``--arctic``: the same pair of settings on the real ARCTIC sequences, scored by ADD-AUC3
+  (``arctic_add_auc.png`` + a Table 1-style table), when retargeted ARCTIC demos are available.
+
+Ray: ``ray.init()`` locally with ``--workers`` CPUs (default), or ``--address`` of a running cluster
+(every node needs this checkout at the same path and the same venv; the driver passes PYTHONPATH)::
+
+    python benchmarks/grid.py --quick --workers 2              # 3×3×{anneal,fixed}, < 20 min on 2 cores
+    python benchmarks/grid.py --seeds 0 1 2 --iterations 500 --num-envs 64 --address auto
+    python benchmarks/grid.py --summary-only --out results/grid   # redraw figures from the result JSONs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _common as C  # noqa: E402
+
+HANDS = ("allegro", "inspire", "xhand")
+OBJECTS = ("box", "mixer", "waffleiron")
+MODES = ("anneal", "fixed")
+#: ARCTIC sequences in ``$EADEX_SHARED/data/arctic/sequences`` (object = the name's first word)
+ARCTIC_SEQUENCES = ("mixer_use_01", "waffleiron_use_01")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one grid run (its result is reused only for an identical spec)."""
+
+    hand: str
+    object: str
+    seed: int
+    mode: str  # "anneal" | "fixed"
+    backend: str = "mujoco"
+    iterations: int = 40
+    num_envs: int = 16
+    eval_episodes: int = 16
+    demo: str = "hold"  # "builtin" | "hold" | "arctic:SEQUENCE"
+    suite: str = "lowcost"  # "lowcost" | "arctic"
+
+    @property
+    def key(self) -> str:
+        """File-name key of the run."""
+        base = f"{self.hand}-{self.object}-s{self.seed}-{self.mode}"
+        return base if self.suite == "lowcost" else f"{self.suite}-{self.demo.split(':', 1)[-1]}-{base}"
+
+
+def result_path(out: Path, spec: RunSpec) -> Path:
+    """Where the result JSON of ``spec`` lives."""
+    return out / "results" / f"{spec.key}.json"
+
+
+def read_result(path: Path) -> dict[str, Any] | None:
+    """A result JSON, or None when missing or unreadable."""
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return None
+
+
+def is_finished(out: Path, spec: RunSpec, skip_failed: bool = False) -> bool:
+    """True when ``spec`` already has an ``ok`` (or, with ``skip_failed``, any) result for the same spec."""
+    r = read_result(result_path(out, spec))
+    if r is None or r.get("spec") != asdict(spec):
+        return False
+    return r.get("status") == "ok" or (skip_failed and r.get("status") == "failed")
+
+
+# ---------------------------------------------------------------------------- one run (in a Ray worker)
+def annealing_for(spec: RunSpec, rewards: Any) -> Any:
+    """The annealing schedule of a run: the trainer's default, compressed for budgets under 60 epochs,
+    disabled for ``mode == "fixed"``."""
+    from eadex.train import default_annealing
+
+    ann = default_annealing(rewards)
+    it = spec.iterations
+    if it < 60:
+        ann = replace(ann, window=max(2, it // 8), e_wait=max(1, it // 4), cooldown=max(1, it // 8))
+    return replace(ann, enabled=spec.mode == "anneal")
+
+
+def arctic_builder() -> tuple[Callable[[Any, str], Any] | None, str]:
+    """(``retarget(sequence, hand) -> RetargetedDemo``, "") or (None, why it is unavailable)."""
+    try:
+        from eadex.demo import retarget
+    except ImportError as e:
+        return None, f"eadex.demo.retarget does not import ({e})"
+    fn = getattr(retarget, "retarget_sequence", None)
+    if fn is None:
+        return None, "eadex.demo.retarget has no retarget_sequence(ProcessedSequence, hand) -> RetargetedDemo yet"
+    return fn, ""
+
+
+def arctic_sequence_path(seq: str) -> Path:
+    """The processed ARCTIC sequence file (needs EADEX_SHARED)."""
+    from eadex.paths import shared_dir
+
+    root = shared_dir()
+    if root is None:
+        raise FileNotFoundError("EADEX_SHARED is not set: the ARCTIC sequences live in $EADEX_SHARED/data/arctic")
+    p = root / "data" / "arctic" / "sequences" / f"{seq}.npy"
+    if not p.is_file():
+        raise FileNotFoundError(f"ARCTIC sequence {p} not found")
+    return p
+
+
+def demo_path_for(spec: RunSpec, out: Path) -> Path | None:
+    """The demo file of a run (built and cached under OUT/demos), or None for the built-in demo."""
+    folder = out / "demos"
+    if spec.demo == "builtin":
+        return None
+    if spec.demo == "hold":
+        return C.demo_file(spec.hand, spec.object, "hold", folder)
+    if spec.demo.startswith("arctic:"):
+        seq = spec.demo.split(":", 1)[1]
+        path = folder / f"arctic-{spec.hand}-{seq}.npz"
+        if not path.is_file():
+            fn, why = arctic_builder()
+            if fn is None:
+                raise RuntimeError(why)
+            from eadex.demo.arctic import read_processed
+
+            demo = fn(read_processed(arctic_sequence_path(seq)), spec.hand)
+            if demo.meta.get("source") != "arctic":
+                demo = replace(demo, meta={**demo.meta, "source": "arctic"})
+            demo.save(path)
+        return path
+    p = Path(spec.demo)
+    if not p.is_file():
+        raise FileNotFoundError(f"demo {spec.demo!r} is not builtin, hold, arctic:SEQ or an existing file")
+    return p
+
+
+def _truncate_metrics(run_dir: Path, iteration: int) -> None:
+    """Drop metrics.jsonl lines of epochs >= ``iteration`` (written after the checkpoint we resume from)."""
+    p = run_dir / "metrics.jsonl"
+    if not p.is_file():
+        return
+    keep = [ln for ln in p.read_text().splitlines() if ln.strip() and json.loads(ln).get("epoch", 0) < iteration]
+    C.atomic_write_text(p, "".join(ln + "\n" for ln in keep))
+
+
+def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
+    """Train + evaluate one run; write and return its result JSON (an exception becomes status "failed")."""
+    spec = RunSpec(**spec_dict)
+    out = Path(out_str)
+    res_path = result_path(out, spec)
+    prev = read_result(res_path) or {}
+    result: dict[str, Any] = {
+        "key": spec.key,
+        "spec": asdict(spec),
+        "status": "failed",
+        "attempts": int(prev.get("attempts", 0)) + 1,
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "started_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+    }
+    t0 = time.time()
+    try:
+        from eadex.evaluate import evaluate_run
+        from eadex.task import TaskConfig
+        from eadex.train import TrainConfig, Trainer, load_run_config
+
+        demo_path = demo_path_for(spec, out)
+        task = TaskConfig()
+        cfg = TrainConfig(
+            hand=spec.hand,
+            object=spec.object,
+            backend=spec.backend,
+            num_envs=spec.num_envs,
+            iterations=spec.iterations,
+            seed=spec.seed,
+            task=task,
+            annealing=annealing_for(spec, task.rewards),
+            checkpoint_every=max(1, min(10, spec.iterations // 4)),
+            demo_path=str(demo_path) if demo_path else None,
+        )
+        run_dir = out / "runs" / spec.key
+        resume = False
+        if (run_dir / "checkpoints" / "latest.pt").is_file():
+            try:
+                resume = load_run_config(run_dir) == cfg
+            except (OSError, ValueError):
+                resume = False
+        if not resume and run_dir.exists():
+            shutil.rmtree(run_dir)
+        with C.quiet_stdout():
+            trainer = Trainer(cfg, run_dir, resume=resume)
+        result["resumed_at_iteration"] = trainer.iteration if resume else None
+        if resume:
+            _truncate_metrics(run_dir, trainer.iteration)
+        try:
+            metrics = trainer.train()
+        finally:
+            trainer.close()
+        last = metrics[-1] if metrics else {}
+        result["train"] = {
+            "env_steps": trainer.env_steps,
+            "train_s": trainer.wall_time,
+            "success_rate_recent": last.get("success_rate_recent"),
+            "w_imi": last.get("w_imi"),
+            "w_bc": last.get("w_bc"),
+            "reward_con": last.get("reward_con"),
+        }
+        t1 = time.time()
+        with C.quiet_stdout():
+            ev = evaluate_run(run_dir, episodes=spec.eval_episodes, num_envs=min(8, spec.eval_episodes))
+        ev["eval_s"] = time.time() - t1
+        result["eval"] = ev
+        result["status"] = "ok"
+        result["error"] = None
+    except Exception as e:
+        result["error"] = f"{type(e).__name__}: {e}"
+        result["traceback"] = traceback.format_exc()
+    result["wall_s"] = time.time() - t0
+    result["finished_utc"] = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
+    C.write_json(res_path, result)
+    return result
+
+
+# ---------------------------------------------------------------------------- planning and dispatch
+def plan(args: argparse.Namespace) -> list[RunSpec]:
+    """Every run of the requested grid (low-cost demos, then ARCTIC when requested and available)."""
+    common = dict(backend=args.backend, iterations=args.iterations, num_envs=args.num_envs,
+                  eval_episodes=args.eval_episodes)
+    specs = [
+        RunSpec(hand=h, object=o, seed=s, mode=m, demo=args.demo, **common)  # type: ignore[arg-type]
+        for h in args.hands for o in args.objects for s in args.seeds for m in args.modes
+    ]
+    if args.arctic:
+        for seq in args.arctic_sequences:
+            obj = seq.split("_", 1)[0]
+            specs += [
+                RunSpec(hand=h, object=obj, seed=s, mode=m, demo=f"arctic:{seq}", suite="arctic",
+                        **common)  # type: ignore[arg-type]
+                for h in args.arctic_hands for s in args.arctic_seeds for m in args.modes
+            ]
+    return specs
+
+
+def _failed_result(spec: RunSpec, out: Path, error: str) -> dict[str, Any]:
+    """Result JSON for a run whose worker died (written by the driver)."""
+    prev = read_result(result_path(out, spec)) or {}
+    res = {"key": spec.key, "spec": asdict(spec), "status": "failed", "error": error,
+           "attempts": int(prev.get("attempts", 0)) + 1,
+           "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+    C.write_json(result_path(out, spec), res)
+    return res
+
+
+def dispatch(specs: list[RunSpec], out: Path, workers: int, address: str | None) -> list[dict[str, Any]]:
+    """Run ``specs`` as Ray tasks (one CPU each); returns their results as they finish."""
+    import ray
+
+    own = not ray.is_initialized()
+    if own:
+        here = str(Path(__file__).resolve().parent)
+        pypath = os.pathsep.join([here, str(C.REPO)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH")
+                                                          else []))
+        kw: dict[str, Any] = {"runtime_env": {"env_vars": {"PYTHONPATH": pypath}}, "include_dashboard": False,
+                              "log_to_driver": False, "configure_logging": False}
+        if address:
+            ray.init(address=address, **kw)
+        else:
+            ray.init(num_cpus=workers, **kw)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        pending = {task.remote(asdict(s), str(out.resolve())): s for s in specs}
+        results = []
+        t0 = time.time()
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            ref = done[0]
+            spec = pending.pop(ref)
+            try:
+                res = ray.get(ref)
+            except Exception as e:  # the worker died (segfault, OOM kill): record it, go on
+                res = _failed_result(spec, out, f"worker died: {type(e).__name__}: {str(e)[:300]}")
+            results.append(res)
+            ev = res.get("eval") or {}
+            msg = (f"success {ev.get('success_rate', math.nan):.2f}" if res["status"] == "ok"
+                   else f"FAILED {res.get('error', '')[:120]}")
+            print(f"[{len(results):3d}/{len(specs)}] {time.time() - t0:6.0f} s  {spec.key:<40} {msg}", flush=True)
+        return results
+    finally:
+        if own:
+            ray.shutdown()
+
+
+# ---------------------------------------------------------------------------- summary
+def _metric(res: dict[str, Any], name: str) -> float:
+    ev = res.get("eval") or {}
+    v = ev.get(name)
+    return math.nan if v is None else float(v)
+
+
+def aggregate(results: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, str], dict[str, Any]]:
+    """(hand, object, mode) -> mean/std of ``metric`` over ok runs, run counts."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in results:
+        s = r["spec"]
+        groups.setdefault((s["hand"], s["object"], s["mode"]), []).append(r)
+    out = {}
+    for k, rs in groups.items():
+        vals = [_metric(r, metric) for r in rs if r.get("status") == "ok"]
+        out[k] = {"mean": C.nanmean(vals), "std": C.nanstd(vals), "n_ok": len(vals), "n": len(rs)}
+    return out
+
+
+def relative_improvement(anneal: float, fixed: float) -> float:
+    """(anneal − fixed) / fixed, NaN when fixed is 0 or undefined."""
+    if not (math.isfinite(anneal) and math.isfinite(fixed)) or fixed == 0:
+        return math.nan
+    return (anneal - fixed) / fixed
+
+
+def plot_heatmap(agg: dict[tuple[str, str, str], dict[str, Any]], hands: list[str], objects: list[str],
+                 path: Path, title: str, label: str) -> Path:
+    """Hands × objects heatmap of the annealing setting (values in %)."""
+    import numpy as np
+
+    plt = C.pyplot()
+    m = np.full((len(hands), len(objects)), np.nan)
+    for i, h in enumerate(hands):
+        for j, o in enumerate(objects):
+            g = agg.get((h, o, "anneal"))
+            if g:
+                m[i, j] = 100 * g["mean"]
+    fig, ax = plt.subplots(figsize=(1.6 * len(objects) + 2, 1.2 * len(hands) + 1.5))
+    im = ax.imshow(np.nan_to_num(m, nan=0.0), vmin=0, vmax=100, cmap="viridis")
+    for i in range(len(hands)):
+        for j in range(len(objects)):
+            g = agg.get((hands[i], objects[j], "anneal"))
+            txt = "no run" if not g else ("failed" if g["n_ok"] == 0 else f"{m[i, j]:.1f}%\n(n={g['n_ok']})")
+            ax.text(j, i, txt, ha="center", va="center", color="w" if np.nan_to_num(m[i, j]) < 60 else "k")
+    ax.set_xticks(range(len(objects)), objects)
+    ax.set_yticks(range(len(hands)), hands)
+    ax.set_title(title)
+    fig.colorbar(im, ax=ax, label=label)
+    return C.save_figure(fig, path)
+
+
+def plot_bars(agg: dict[tuple[str, str, str], dict[str, Any]], tasks: list[tuple[str, str]], path: Path,
+              title: str, ylabel: str) -> Path:
+    """Grouped bars per task and their mean: annealing vs fixed weights (± std over seeds)."""
+    import numpy as np
+
+    plt = C.pyplot()
+    labels = [f"{h}\n{o}" for h, o in tasks] + ["mean"]
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(labels) + 2), 4))
+    x = np.arange(len(labels))
+    for k, (mode, name) in enumerate((("anneal", "EaDex (annealing)"), ("fixed", "w/o annealing"))):
+        means = [100 * agg.get((h, o, mode), {}).get("mean", math.nan) for h, o in tasks]
+        stds = [100 * agg.get((h, o, mode), {}).get("std", math.nan) for h, o in tasks]
+        means.append(C.nanmean(means))
+        stds.append(math.nan)
+        ax.bar(x + (k - 0.5) * 0.38, np.nan_to_num(means), 0.38, yerr=np.nan_to_num(stds), label=name, capsize=2)
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(0, 105)
+    ax.set_title(title)
+    ax.legend()
+    return C.save_figure(fig, path)
+
+
+def plot_curves(results: list[dict[str, Any]], out: Path, tasks: list[tuple[str, str]], path: Path) -> Path | None:
+    """Training success (recent window) and w_imi per epoch, one panel per task, both modes."""
+    plt = C.pyplot()
+    if not tasks:
+        return None
+    cols = min(3, len(tasks))
+    rows = math.ceil(len(tasks) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
+    for ax, (h, o) in zip(axes.flat, tasks):
+        ax2 = ax.twinx()
+        for r in results:
+            s = r["spec"]
+            if (s["hand"], s["object"]) != (h, o) or r.get("status") != "ok":
+                continue
+            p = out / "runs" / r["key"] / "metrics.jsonl"
+            if not p.is_file():
+                continue
+            rows_ = [json.loads(ln) for ln in p.read_text().splitlines() if ln.strip()]
+            ep = [m["epoch"] for m in rows_]
+            color = "C0" if s["mode"] == "anneal" else "C1"
+            succ = [math.nan if m.get("success_rate_recent") is None else m["success_rate_recent"] for m in rows_]
+            ax.plot(ep, succ, color=color, alpha=0.8, label=f"{s['mode']} s{s['seed']}")
+            ax2.plot(ep, [m.get("w_imi") for m in rows_], color=color, ls=":", alpha=0.8)
+        ax.set_title(f"{h} × {o}", fontsize=9)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel("epoch", fontsize=8)
+        ax.set_ylabel("train success", fontsize=8)
+        ax2.set_ylabel("w_imi (dotted)", fontsize=8)
+        ax.legend(fontsize=6, loc="upper left")
+    for ax in list(axes.flat)[len(tasks):]:
+        ax.axis("off")
+    fig.tight_layout()
+    return C.save_figure(fig, path)
+
+
+def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.Namespace) -> Path:
+    """Figures + ``summary.md`` from the result JSONs of ``specs`` (missing results are listed)."""
+    results, missing = [], []
+    for s in specs:
+        r = read_result(result_path(out, s))
+        if r is None or r.get("spec") != asdict(s):
+            missing.append(s.key)
+        else:
+            results.append(r)
+    low = [r for r in results if r["spec"]["suite"] == "lowcost"]
+    arc = [r for r in results if r["spec"]["suite"] == "arctic"]
+    md = ["# Experiment grid: demonstration annealing vs fixed weights\n\n"]
+    hands = [h for h in args.hands]
+    objects = [o for o in args.objects]
+    tasks = [(h, o) for h in hands for o in objects]
+    b = specs[0] if specs else None
+    if b is not None:
+        md.append(
+            f"Backend **{b.backend}**, {b.iterations} PPO iterations × {b.num_envs} envs × "
+            f"{PPO_STEPS} steps per run, seeds {list(args.seeds)}, demo `{args.demo}`; success = eval success rate "
+            f"over {b.eval_episodes} episodes (`evaluate_run`), mean over seeds (± std).\n\n"
+        )
+    md.append(C.info_block(C.machine_info()) + "\n")
+    if low:
+        agg = aggregate(low, "success_rate")
+        heat = plot_heatmap(agg, hands, objects, out / "heatmap_anneal.png",
+                            "success rate with demonstration annealing (%)", "success (%)")
+        bars = plot_bars(agg, tasks, out / "anneal_vs_fixed.png", "with vs without annealing", "success (%)")
+        curves = plot_curves(low, out, tasks, out / "curves.png")
+        mean_a = C.nanmean(agg[(h, o, "anneal")]["mean"] for h, o in tasks if (h, o, "anneal") in agg)
+        mean_f = C.nanmean(agg[(h, o, "fixed")]["mean"] for h, o in tasks if (h, o, "fixed") in agg)
+        rel = relative_improvement(mean_a, mean_f)
+        best = max((agg[(h, o, "anneal")]["mean"] for h, o in tasks if (h, o, "anneal") in agg), default=math.nan)
+        md += [
+            "## Low-cost demonstrations (paper Fig. 5)\n\n",
+            f"- mean success, annealing: **{100 * mean_a:.1f}%** (best task {100 * best:.1f}%)\n"
+            if math.isfinite(mean_a) else "- mean success, annealing: – (no finished run)\n",
+            f"- mean success, fixed weights: **{100 * mean_f:.1f}%**\n"
+            if math.isfinite(mean_f) else "- mean success, fixed weights: – (no finished run)\n",
+            f"- relative improvement: **{100 * rel:+.1f}%**\n\n" if math.isfinite(rel)
+            else "- relative improvement: undefined (fixed-weight success is 0 or missing)\n\n",
+        ]
+        rows = []
+        for h, o in tasks:
+            a, f = agg.get((h, o, "anneal"), {}), agg.get((h, o, "fixed"), {})
+            rows.append({"hand": h, "object": o,
+                         "anneal": _pm(a), "fixed": _pm(f),
+                         "runs": f"{a.get('n_ok', 0) + f.get('n_ok', 0)}/{a.get('n', 0) + f.get('n', 0)}"})
+        md.append(C.markdown_table(rows, ["hand", "object", "anneal", "fixed", "runs"],
+                                   ["hand", "object", "success % (annealing)", "success % (fixed)", "ok runs"]))
+        md += ["\n", C.md_image(heat, out, "success heatmap with annealing"), "\n",
+               C.md_image(bars, out, "with vs without annealing"), "\n"]
+        if curves is not None:
+            md += [C.md_image(curves, out, "training curves"), "\n"]
+        C.write_csv(out / "grid.csv", [_flat(r) for r in low])
+    if args.arctic:
+        md.append("## ARCTIC sequences (paper Table 1, ADD-AUC3)\n\n")
+        if arc:
+            agg = aggregate(arc, "add_auc3")
+            objs = sorted({r["spec"]["object"] for r in arc})
+            rows = []
+            for mode, name in (("fixed", "w/o annealing (DexMachina-style fixed weights)"), ("anneal", "EaDex (annealing)")):
+                row: dict[str, Any] = {"setting": name}
+                for o in objs:
+                    vals = [agg[(h, o, mode)] for h in args.arctic_hands if (h, o, mode) in agg]
+                    row[o] = " / ".join(_pm(v) for v in vals) if vals else "–"
+                rows.append(row)
+            md.append(C.markdown_table(rows, ["setting"] + objs,
+                                       ["setting"] + [f"{o} (ADD-AUC3 %, {'/'.join(args.arctic_hands)})" for o in objs]))
+            bars = plot_bars(agg, [(h, o) for h in args.arctic_hands for o in objs], out / "arctic_add_auc.png",
+                             "ARCTIC: ADD-AUC3 with vs without annealing", "ADD-AUC3 (%)")
+            md += ["\n", C.md_image(bars, out, "ARCTIC ADD-AUC3"), "\n"]
+            C.write_csv(out / "grid_arctic.csv", [_flat(r) for r in arc])
+        else:
+            md.append("No ARCTIC run finished.\n\n")
+    failed = [r for r in results if r.get("status") != "ok"]
+    if failed or missing or notes:
+        md.append("## Problems and notes\n\n")
+        md += [f"- {n}\n" for n in notes]
+        md += [f"- run `{r['key']}` failed: {str(r.get('error'))[:300]}\n" for r in failed]
+        md += [f"- run `{k}` has no result yet (rerun the command to continue)\n" for k in missing]
+    wall = sum(float(r.get("wall_s") or 0.0) for r in results)
+    md.append(f"\n{len(results)} results ({len(failed)} failed), {wall:.0f} s of run time in all. "
+              "Per-run results: `results/*.json`; run folders: `runs/`.\n")
+    return C.atomic_write_text(out / "summary.md", "".join(md))
+
+
+PPO_STEPS = 32  # PPOConfig.num_steps_per_env (default)
+
+
+def _pm(g: dict[str, Any]) -> str:
+    if not g or g.get("n_ok", 0) == 0:
+        return "–" if not g else "failed"
+    s = f"{100 * g['mean']:.1f}"
+    return s + (f" ± {100 * g['std']:.1f}" if g["n_ok"] > 1 else "")
+
+
+def _flat(r: dict[str, Any]) -> dict[str, Any]:
+    s, ev, tr = r["spec"], r.get("eval") or {}, r.get("train") or {}
+    return {"key": r["key"], **s, "status": r.get("status"), "success_rate": ev.get("success_rate"),
+            "final_angle_mean_deg": ev.get("final_angle_mean_deg"), "add_auc": ev.get("add_auc"),
+            "add_auc3": ev.get("add_auc3"), "train_success_recent": tr.get("success_rate_recent"),
+            "w_imi_final": tr.get("w_imi"), "w_bc_final": tr.get("w_bc"), "train_s": tr.get("train_s"),
+            "wall_s": r.get("wall_s"), "attempts": r.get("attempts"), "error": r.get("error")}
+
+
+# ---------------------------------------------------------------------------- CLI
+def build_parser() -> argparse.ArgumentParser:
+    """Arguments of the grid script."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--hands", nargs="+", default=list(HANDS))
+    ap.add_argument("--objects", nargs="+", default=list(OBJECTS))
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    ap.add_argument("--backend", default="mujoco")
+    ap.add_argument("--iterations", type=int, default=300, help="PPO iterations per run")
+    ap.add_argument("--num-envs", type=int, default=32)
+    ap.add_argument("--eval-episodes", type=int, default=32)
+    ap.add_argument("--demo", choices=("builtin", "hold"), default=None, help="default: builtin when importable")
+    ap.add_argument("--arctic", action="store_true", help="also run the ARCTIC suite (ADD-AUC3)")
+    ap.add_argument("--arctic-hands", nargs="+", default=list(HANDS))
+    ap.add_argument("--arctic-sequences", nargs="+", default=list(ARCTIC_SEQUENCES))
+    ap.add_argument("--arctic-seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local Ray CPUs (one run each)")
+    ap.add_argument("--address", default=None, help="Ray cluster address (default: start Ray locally)")
+    ap.add_argument("--out", type=Path, default=Path("results/grid"))
+    ap.add_argument("--max-runs", type=int, default=None, help="launch at most this many pending runs")
+    ap.add_argument("--skip-failed", action="store_true", help="do not retry runs that failed before")
+    ap.add_argument("--summary-only", action="store_true", help="only redraw the summary from existing results")
+    ap.add_argument("--quick", action="store_true",
+                    help="the full 3×3×{anneal,fixed} grid, 1 seed, tiny budget (< 20 min on 2 cores)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Plan, skip finished runs, dispatch the rest through Ray, summarise."""
+    args = build_parser().parse_args(argv)
+    if args.quick:
+        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 40, 16, 16
+        args.arctic_seeds = [0]
+    args.demo = args.demo or C.default_demo_kind()
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+    if args.demo == "hold":
+        notes.append("demo `hold` (built-in demos not importable): the lid never opens in the reference, so "
+                     "success stays near 0; these numbers test the machinery, not the method")
+    if args.arctic:
+        fn, why = arctic_builder()
+        if fn is None:
+            notes.append(f"ARCTIC suite skipped: {why}")
+            args.arctic = False
+        else:
+            try:
+                for seq in args.arctic_sequences:
+                    arctic_sequence_path(seq)
+            except FileNotFoundError as e:
+                notes.append(f"ARCTIC suite skipped: {e}")
+                args.arctic = False
+    specs = plan(args)
+    todo = [s for s in specs if not is_finished(out, s, args.skip_failed)]
+    print(f"{len(specs)} runs planned, {len(specs) - len(todo)} finished before, {len(todo)} to run -> {out}",
+          flush=True)
+    if args.max_runs is not None:
+        todo = todo[: args.max_runs]
+    if todo and not args.summary_only:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print("grid: ray is not installed: pip install 'ray>=2.9' (the 'sweep' extra)", file=sys.stderr)
+            return 2
+        dispatch(todo, out, args.workers, args.address)
+    path = summarize(out, specs, notes, args)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

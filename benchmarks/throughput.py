@@ -1,0 +1,270 @@
+"""Throughput per backend: ``EaDexEnv`` control steps/s at 1, 16, 64 envs next to the bare backend and
+the raw engine stepping the same scene, as ratios measured in the same process; peak memory.
+
+Per (backend, num_envs) one fresh child process (so its peak RSS is its own and a crashing
+simulator cannot take the benchmark down) builds ``EaDexEnv`` and times, each for at least
+``--min-time`` seconds after a warm-up:
+
+* ``env``: ``EaDexEnv.step`` with zero actions (rewards, observations, auto-resets included);
+* ``backend``: the backend's own ``step()`` (``spec.substeps`` physics steps, no env layer);
+* ``raw``: the engine call on the backend's own objects with the same substeps — MuJoCo:
+  ``mj_step`` on copies of the backend's MjData (serial, and chunked over a thread pool like the
+  backend); PyBullet: ``stepSimulation`` per client; SAPIEN: ``scene.step()`` per scene.
+
+Steps/s counts env control steps (``num_envs`` × steps / s). Writes ``throughput.csv`` and
+``throughput.md`` to ``--out`` (default ``results/throughput``)::
+
+    python benchmarks/throughput.py --quick            # < 3 min on 2 cores
+    python benchmarks/throughput.py --envs 1 16 64 256 --min-time 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _common as C  # noqa: E402
+
+COLUMNS = (
+    "backend",
+    "num_envs",
+    "env_sps",
+    "backend_sps",
+    "raw_sps",
+    "raw_threaded_sps",
+    "env_over_raw",
+    "backend_over_raw",
+    "env_over_backend",
+    "build_s",
+    "rss_mb",
+    "peak_rss_mb",
+    "raw_engine",
+    "error",
+)
+
+
+def timed(fn: Callable[[], None], min_time: float, warmup: int = 3, min_iters: int = 5) -> tuple[float, int]:
+    """Call ``fn`` ``warmup`` times, then until ``min_time`` s passed (>= ``min_iters`` calls); (seconds, calls)."""
+    for _ in range(warmup):
+        fn()
+    n = 0
+    t0 = time.perf_counter()
+    while True:
+        fn()
+        n += 1
+        dt = time.perf_counter() - t0
+        if n >= min_iters and dt >= min_time:
+            return dt, n
+
+
+def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
+    """Raw engine step closures for the backend object ``sim`` (empty when its internals are unknown)."""
+    name = type(sim).__name__
+    out: dict[str, Callable[[], None]] = {}
+    if name == "MujocoBackend":
+        import mujoco
+
+        model = sim.model
+        datas = [copy.deepcopy(d) for d in sim._datas]
+
+        def serial() -> None:
+            for d in datas:
+                for _ in range(substeps):
+                    mujoco.mj_step(model, d)
+
+        out["raw"] = serial
+        nthreads = max(1, min(os.cpu_count() or 1, len(datas)))
+        if nthreads > 1:
+            pool = ThreadPoolExecutor(nthreads)
+            bounds = [len(datas) * i // nthreads for i in range(nthreads + 1)]
+            chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(nthreads)]
+
+            def chunk(ds: list[Any]) -> None:
+                for d in ds:
+                    for _ in range(substeps):
+                        mujoco.mj_step(model, d)
+
+            def threaded() -> None:
+                list(pool.map(chunk, chunks))
+
+            out["raw_threaded"] = threaded
+        out["_engine"] = f"mj_step x{substeps} (serial / {nthreads} threads)"  # type: ignore[assignment]
+    elif name == "PybulletBackend" and hasattr(sim, "_clients"):
+        import pybullet as p
+
+        clients = list(sim._clients)
+
+        def pb() -> None:
+            for c in clients:
+                for _ in range(substeps):
+                    p.stepSimulation(physicsClientId=c)
+
+        out["raw"] = pb
+        out["_engine"] = f"stepSimulation x{substeps} per client"  # type: ignore[assignment]
+    elif name == "SapienBackend" and hasattr(sim, "_envs"):
+        scenes = [e.scene for e in sim._envs]
+
+        def sp() -> None:
+            for s in scenes:
+                for _ in range(substeps):
+                    s.step()
+
+        out["raw"] = sp
+        out["_engine"] = f"scene.step() x{substeps} per scene"  # type: ignore[assignment]
+    return out
+
+
+def measure(
+    backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, min_time: float, rounds: int = 3
+) -> dict[str, Any]:
+    """Time env / backend / raw stepping of one configuration in this process (see module docstring)."""
+    import numpy as np
+    import torch
+
+    from eadex.env import EaDexEnv
+
+    torch.set_num_threads(1)
+    demo = C.load_demo(hand, obj, demo_kind)
+    rss0 = C.current_rss_mb()
+    t0 = time.perf_counter()
+    env = EaDexEnv(backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0)
+    build_s = time.perf_counter() - t0
+    row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "build_s": build_s}
+    try:
+        env.reset()
+        zeros = torch.zeros(num_envs, env.action_dim)
+        sim = env.sim
+        raw = _raw_steppers(sim, env.spec.substeps)
+        row["raw_engine"] = raw.pop("_engine", "not reachable")  # type: ignore[arg-type]
+
+        def backend_step() -> None:
+            sim.step()
+
+        fns: dict[str, Callable[[], None]] = {"env": lambda: env.step(zeros), "backend": backend_step, **raw}
+        best: dict[str, float] = {}
+        for _ in range(rounds):  # interleaved rounds, best of: robust to other load on a shared machine
+            for key, fn in fns.items():
+                env.reset()
+                if key == "backend":
+                    sim.set_joint_targets(np.array(env._last_targets))
+                dt, n = timed(fn, min_time / rounds)
+                best[key] = max(best.get(key, 0.0), num_envs * n / dt)
+        for key, v in best.items():
+            row[f"{key}_sps"] = v
+        row["rss_mb"] = C.current_rss_mb() - rss0
+    finally:
+        env.close()
+    row["peak_rss_mb"] = C.peak_rss_mb()
+    raw_sps = row.get("raw_sps")
+    if raw_sps:
+        row["env_over_raw"] = row["env_sps"] / raw_sps
+        row["backend_over_raw"] = row["backend_sps"] / raw_sps
+    row["env_over_backend"] = row["env_sps"] / row["backend_sps"]
+    return row
+
+
+def run_child(args: argparse.Namespace, backend: str, n: int) -> dict[str, Any]:
+    """Measure one configuration in a fresh child process; a crash or timeout becomes the row's error."""
+    job = {"backend": backend, "num_envs": n, "hand": args.hand, "obj": args.object, "demo_kind": args.demo}
+    job.update(min_time=args.min_time, rounds=args.rounds)
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(job)]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        return {"backend": backend, "num_envs": n, "error": f"timed out after {args.timeout:.0f} s"}
+    for line in reversed(p.stdout.splitlines()):
+        if line.startswith("{"):
+            return dict(json.loads(line))
+    tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
+    return {"backend": backend, "num_envs": n, "error": f"child exited {p.returncode}: {tail}"[:300]}
+
+
+def write_report(out: Path, rows: list[dict[str, Any]], args: argparse.Namespace, info: dict[str, Any],
+                 skipped: dict[str, str], wall: float) -> Path:
+    """``throughput.csv`` + ``throughput.md`` in ``out``."""
+    C.write_csv(out / "throughput.csv", rows, COLUMNS)
+    cols = ["backend", "num_envs", "env_sps", "backend_sps", "raw_sps", "raw_threaded_sps", "env_over_raw",
+            "backend_over_raw", "env_over_backend", "build_s", "peak_rss_mb"]
+    heads = ["backend", "envs", "env steps/s", "backend steps/s", "raw steps/s", "raw threaded steps/s",
+             "env / raw", "backend / raw", "env / backend", "build (s)", "peak RSS (MB)"]
+    md = [
+        "# Throughput: EaDexEnv vs backend vs raw engine\n",
+        f"Scene: {args.hand} × {args.object} (both hands), demo `{args.demo}`, zero actions; "
+        f"control steps per second summed over envs, best of {args.rounds} interleaved rounds of "
+        f"≥ {args.min_time / args.rounds:.2f} s each after warm-up. "
+        "Ratios are measured in the same process. raw = serial engine loop on the backend's own "
+        "model/data (MuJoCo: copies of its MjData) with the same substeps; raw threaded = the same "
+        "chunked over a thread pool as the MuJoCo backend does.\n",
+        C.info_block(info),
+        C.markdown_table(rows, cols, heads),
+        "\nRaw engine calls: " + "; ".join(sorted({f"{r['backend']}: {r.get('raw_engine')}" for r in rows
+                                                   if r.get("raw_engine")})) + ".\n",
+    ]
+    errs = [r for r in rows if r.get("error")]
+    if errs or skipped:
+        md.append("\n## Not measured\n")
+        md += [f"- {b}: {why}\n" for b, why in skipped.items()]
+        md += [f"- {r['backend']} × {r['num_envs']} envs: {r['error']}\n" for r in errs]
+    md.append(f"\nTotal wall time {wall:.0f} s. Reproduce: `python benchmarks/throughput.py "
+              f"{'--quick' if args.quick else ''} --out {out}`.\n")
+    return C.atomic_write_text(out / "throughput.md", "".join(md))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse arguments, measure every configuration, write the tables."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--backends", nargs="+", default=None, help="default: every known backend")
+    ap.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64])
+    ap.add_argument("--hand", default="allegro")
+    ap.add_argument("--object", default="box")
+    ap.add_argument("--demo", choices=("builtin", "hold"), default=None, help="default: builtin when importable")
+    ap.add_argument("--min-time", type=float, default=3.0, help="seconds timed per measurement")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved timing rounds; the best is reported")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per configuration before giving up")
+    ap.add_argument("--out", type=Path, default=Path("results/throughput"))
+    ap.add_argument("--quick", action="store_true", help="short timings (< 3 min in all)")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        job = json.loads(args.worker)
+        try:
+            row = measure(**job)
+        except Exception as e:
+            row = {"backend": job["backend"], "num_envs": job["num_envs"], "error": f"{type(e).__name__}: {e}"[:300]}
+        print(json.dumps(C.jsonable(row)), flush=True)
+        return 0
+    if args.quick:
+        args.min_time = min(args.min_time, 1.0)
+        args.rounds = min(args.rounds, 2)
+        args.timeout = min(args.timeout, 90.0)
+    args.demo = args.demo or C.default_demo_kind()
+    start = time.time()
+    names, skipped = C.backends_to_run(args.backends)
+    rows: list[dict[str, Any]] = []
+    for b in names:
+        for n in args.envs:
+            r = run_child(args, b, n)
+            rows.append(r)
+            msg = r.get("error") or (
+                f"env {r['env_sps']:8.0f}  backend {r['backend_sps']:8.0f}  raw {C.fmt(r.get('raw_sps')):>8}  "
+                f"env/raw {C.fmt(r.get('env_over_raw'))}  peak {r['peak_rss_mb']:.0f} MB"
+            )
+            print(f"{b:>9} {n:>4} envs: {msg}", flush=True)
+    path = write_report(args.out, rows, args, C.machine_info(), skipped, time.time() - start)
+    print(f"wrote {path} and {args.out / 'throughput.csv'} ({time.time() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
