@@ -222,41 +222,77 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = out / f"run-{args.hand}-{args.object}-{args.train_backend}-s{args.seed}"
     print(f"training {args.iterations} iterations × {args.num_envs} envs on {args.train_backend} -> {run_dir}")
     tr = train(args, demo_path, run_dir)
-    print(f"  trained {tr['train_s']:.0f} s in all (resumed at iteration {tr['resumed_at']}); evaluating on {names}",
-          flush=True)
+    print(
+        f"  trained {tr['train_s']:.0f} s in all (resumed at iteration {tr['resumed_at']}); evaluating on {names}",
+        flush=True,
+    )
     ev = evaluate_all(run_dir, names, args.episodes, min(8, args.episodes))
     rep, rep_err = replay_all(names, args.hand, args.object, demo)
     errs = replay_errors(rep)
     rows: list[dict[str, Any]] = []
     for b, e in zip(names, ev):
         row: dict[str, Any] = {"backend": b, "trained_on": b == args.train_backend}
-        row.update({k: e.get(k) for k in ("success_rate", "final_angle_mean_deg", "add_auc", "add_auc3", "diverged",
-                                          "eval_sps")})
+        row.update(
+            {
+                k: e.get(k)
+                for k in ("success_rate", "final_angle_mean_deg", "add_auc", "add_auc3", "diverged", "eval_sps")
+            }
+        )
         row.update(errs.get(b, {}))
         if b in rep:
-            row.update(replay_sps=rep[b]["replay_sps"], replay_steps=rep[b]["steps"],
-                       replay_success=rep[b]["replay_success"])
+            row.update(
+                replay_sps=rep[b]["replay_sps"], replay_steps=rep[b]["steps"], replay_success=rep[b]["replay_success"]
+            )
         problems = [x for x in (e.get("error"), rep_err.get(b)) if x]
         row["error"] = "; ".join(problems) or None
         rows.append(row)
-    fig = plot_replay(rep, out / "replay_angles.png",
-                      f"open-loop replay of demo '{demo.name}' ({args.hand} × {args.object})") if rep else None
-    cols = ["backend", "trained_on", "success_rate", "final_angle_mean_deg", "add_auc", "add_auc3", "eval_sps",
-            "angle_rmse_demo_deg", "angle_max_demo_deg", "angle_rmse_ref_deg", "pos_rmse_demo_cm", "replay_sps"]
-    heads = ["backend", "trained here", "success", "final angle (°)", "ADD-AUC", "ADD-AUC3", "eval steps/s",
-             "replay angle RMSE vs demo (°)", "max (°)", "replay angle RMSE vs MuJoCo (°)",
-             "replay pos RMSE vs demo (cm)", "replay steps/s"]
+    fig = (
+        plot_replay(
+            rep, out / "replay_angles.png", f"open-loop replay of demo '{demo.name}' ({args.hand} × {args.object})"
+        )
+        if rep
+        else None
+    )
+    cols = [
+        "backend",
+        "trained_on",
+        "success_rate",
+        "final_angle_mean_deg",
+        "add_auc",
+        "add_auc3",
+        "eval_sps",
+        "angle_rmse_demo_deg",
+        "angle_max_demo_deg",
+        "angle_rmse_ref_deg",
+        "pos_rmse_demo_cm",
+        "replay_sps",
+    ]
+    heads = [
+        "backend",
+        "trained here",
+        "success",
+        "final angle (°)",
+        "ADD-AUC",
+        "ADD-AUC3",
+        "eval steps/s",
+        "replay angle RMSE vs demo (°)",
+        "max (°)",
+        "replay angle RMSE vs MuJoCo (°)",
+        "replay pos RMSE vs demo (cm)",
+        "replay steps/s",
+    ]
     C.write_csv(out / "cross_sim.csv", rows)
-    C.write_json(out / "cross_sim.json", {"args": vars(args), "train": tr, "eval": ev, "rows": rows,
-                                          "replay": rep,
-                                          "skipped": skipped})
+    C.write_json(
+        out / "cross_sim.json",
+        {"args": vars(args), "train": tr, "eval": ev, "rows": rows, "replay": rep, "skipped": skipped},
+    )
     md = [
         "# Cross-simulator transfer\n\n",
         f"Policy: PPO, {args.iterations} iterations × {args.num_envs} envs ({tr['env_steps']} env steps, "
         f"{tr['train_s']:.0f} s) on **{args.train_backend}**, {args.hand} × {args.object}, demo `{args.demo}` "
         f"('{demo.name}', {demo.num_frames} frames). Evaluated with `evaluate_run` on every backend "
         f"({args.episodes} episodes each; ADD-AUC only for ARCTIC demos). Replay: the same demo open-loop "
-        "(`mode=\"replay\"`), one episode per backend; angle errors in degrees over the whole episode.\n\n",
+        '(`mode="replay"`), one episode per backend; angle errors in degrees over the whole episode.\n\n',
         C.info_block(C.machine_info()),
         "\n",
         C.markdown_table(rows, cols, heads),
@@ -265,8 +301,10 @@ def main(argv: list[str] | None = None) -> int:
     if fig is not None:
         md.append(C.md_image(fig, out, "articulation angle during open-loop replay, per backend"))
     if args.demo == "hold":
-        md.append("\nNote: the `hold` demo never opens the lid (success is impossible by construction); "
-                  "use `--demo builtin` once the built-in demos exist.\n")
+        md.append(
+            "\nNote: the `hold` demo never opens the lid (success is impossible by construction); "
+            "use `--demo builtin` once the built-in demos exist.\n"
+        )
     bad = [r for r in rows if r.get("error")]
     if bad or skipped:
         md.append("\n## Problems\n")
@@ -275,9 +313,11 @@ def main(argv: list[str] | None = None) -> int:
     md.append(f"\nTotal wall time {time.time() - start:.0f} s.\n")
     path = C.atomic_write_text(out / "cross_sim.md", "".join(md))
     for r in rows:
-        print(f"{r['backend']:>9}: success {C.fmt(r.get('success_rate'))}  replay angle RMSE vs demo "
-              f"{C.fmt(r.get('angle_rmse_demo_deg'))}°  vs mujoco {C.fmt(r.get('angle_rmse_ref_deg'))}°  "
-              f"{r.get('error') or ''}")
+        print(
+            f"{r['backend']:>9}: success {C.fmt(r.get('success_rate'))}  replay angle RMSE vs demo "
+            f"{C.fmt(r.get('angle_rmse_demo_deg'))}°  vs mujoco {C.fmt(r.get('angle_rmse_ref_deg'))}°  "
+            f"{r.get('error') or ''}"
+        )
     print(f"wrote {path} ({time.time() - start:.0f} s)")
     return 0
 

@@ -247,19 +247,24 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
 # ---------------------------------------------------------------------------- planning and dispatch
 def plan(args: argparse.Namespace) -> list[RunSpec]:
     """Every run of the requested grid (low-cost demos, then ARCTIC when requested and available)."""
-    common = dict(backend=args.backend, iterations=args.iterations, num_envs=args.num_envs,
-                  eval_episodes=args.eval_episodes)
+    common = dict(
+        backend=args.backend, iterations=args.iterations, num_envs=args.num_envs, eval_episodes=args.eval_episodes
+    )
     specs = [
         RunSpec(hand=h, object=o, seed=s, mode=m, demo=args.demo, **common)  # type: ignore[arg-type]
-        for h in args.hands for o in args.objects for s in args.seeds for m in args.modes
+        for h in args.hands
+        for o in args.objects
+        for s in args.seeds
+        for m in args.modes
     ]
     if args.arctic:
         for seq in args.arctic_sequences:
             obj = seq.split("_", 1)[0]
             specs += [
-                RunSpec(hand=h, object=obj, seed=s, mode=m, demo=f"arctic:{seq}", suite="arctic",
-                        **common)  # type: ignore[arg-type]
-                for h in args.arctic_hands for s in args.arctic_seeds for m in args.modes
+                RunSpec(hand=h, object=obj, seed=s, mode=m, demo=f"arctic:{seq}", suite="arctic", **common)  # type: ignore[arg-type]
+                for h in args.arctic_hands
+                for s in args.arctic_seeds
+                for m in args.modes
             ]
     return specs
 
@@ -267,9 +272,14 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
 def _failed_result(spec: RunSpec, out: Path, error: str) -> dict[str, Any]:
     """Result JSON for a run whose worker died (written by the driver)."""
     prev = read_result(result_path(out, spec)) or {}
-    res = {"key": spec.key, "spec": asdict(spec), "status": "failed", "error": error,
-           "attempts": int(prev.get("attempts", 0)) + 1,
-           "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+    res = {
+        "key": spec.key,
+        "spec": asdict(spec),
+        "status": "failed",
+        "error": error,
+        "attempts": int(prev.get("attempts", 0)) + 1,
+        "finished_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+    }
     C.write_json(result_path(out, spec), res)
     return res
 
@@ -281,10 +291,15 @@ def dispatch(specs: list[RunSpec], out: Path, workers: int, address: str | None)
     own = not ray.is_initialized()
     if own:
         here = str(Path(__file__).resolve().parent)
-        pypath = os.pathsep.join([here, str(C.REPO)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH")
-                                                          else []))
-        kw: dict[str, Any] = {"runtime_env": {"env_vars": {"PYTHONPATH": pypath}}, "include_dashboard": False,
-                              "log_to_driver": False, "configure_logging": False}
+        pypath = os.pathsep.join(
+            [here, str(C.REPO)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])
+        )
+        kw: dict[str, Any] = {
+            "runtime_env": {"env_vars": {"PYTHONPATH": pypath}},
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         if address:
             ray.init(address=address, **kw)
         else:
@@ -304,8 +319,11 @@ def dispatch(specs: list[RunSpec], out: Path, workers: int, address: str | None)
                 res = _failed_result(spec, out, f"worker died: {type(e).__name__}: {str(e)[:300]}")
             results.append(res)
             ev = res.get("eval") or {}
-            msg = (f"success {ev.get('success_rate', math.nan):.2f}" if res["status"] == "ok"
-                   else f"FAILED {res.get('error', '')[:120]}")
+            msg = (
+                f"success {ev.get('success_rate', math.nan):.2f}"
+                if res["status"] == "ok"
+                else f"FAILED {res.get('error', '')[:120]}"
+            )
             print(f"[{len(results):3d}/{len(specs)}] {time.time() - t0:6.0f} s  {spec.key:<40} {msg}", flush=True)
         return results
     finally:
@@ -340,8 +358,14 @@ def relative_improvement(anneal: float, fixed: float) -> float:
     return (anneal - fixed) / fixed
 
 
-def plot_heatmap(agg: dict[tuple[str, str, str], dict[str, Any]], hands: list[str], objects: list[str],
-                 path: Path, title: str, label: str) -> Path:
+def plot_heatmap(
+    agg: dict[tuple[str, str, str], dict[str, Any]],
+    hands: list[str],
+    objects: list[str],
+    path: Path,
+    title: str,
+    label: str,
+) -> Path:
     """Hands × objects heatmap of the annealing setting (values in %)."""
     import numpy as np
 
@@ -366,8 +390,9 @@ def plot_heatmap(agg: dict[tuple[str, str, str], dict[str, Any]], hands: list[st
     return C.save_figure(fig, path)
 
 
-def plot_bars(agg: dict[tuple[str, str, str], dict[str, Any]], tasks: list[tuple[str, str]], path: Path,
-              title: str, ylabel: str) -> Path:
+def plot_bars(
+    agg: dict[tuple[str, str, str], dict[str, Any]], tasks: list[tuple[str, str]], path: Path, title: str, ylabel: str
+) -> Path:
     """Grouped bars per task and their mean: annealing vs fixed weights (± std over seeds)."""
     import numpy as np
 
@@ -417,8 +442,9 @@ def plot_curves(results: list[dict[str, Any]], out: Path, tasks: list[tuple[str,
         ax.set_xlabel("epoch", fontsize=8)
         ax.set_ylabel("train success", fontsize=8)
         ax2.set_ylabel("w_imi (dotted)", fontsize=8)
-        ax.legend(fontsize=6, loc="upper left")
-    for ax in list(axes.flat)[len(tasks):]:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="upper left")
+    for ax in list(axes.flat)[len(tasks) :]:
         ax.axis("off")
     fig.tight_layout()
     return C.save_figure(fig, path)
@@ -449,8 +475,14 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
     md.append(C.info_block(C.machine_info()) + "\n")
     if low:
         agg = aggregate(low, "success_rate")
-        heat = plot_heatmap(agg, hands, objects, out / "heatmap_anneal.png",
-                            "success rate with demonstration annealing (%)", "success (%)")
+        heat = plot_heatmap(
+            agg,
+            hands,
+            objects,
+            out / "heatmap_anneal.png",
+            "success rate with demonstration annealing (%)",
+            "success (%)",
+        )
         bars = plot_bars(agg, tasks, out / "anneal_vs_fixed.png", "with vs without annealing", "success (%)")
         curves = plot_curves(low, out, tasks, out / "curves.png")
         mean_a = C.nanmean(agg[(h, o, "anneal")]["mean"] for h, o in tasks if (h, o, "anneal") in agg)
@@ -460,22 +492,41 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
         md += [
             "## Low-cost demonstrations (paper Fig. 5)\n\n",
             f"- mean success, annealing: **{100 * mean_a:.1f}%** (best task {100 * best:.1f}%)\n"
-            if math.isfinite(mean_a) else "- mean success, annealing: – (no finished run)\n",
+            if math.isfinite(mean_a)
+            else "- mean success, annealing: – (no finished run)\n",
             f"- mean success, fixed weights: **{100 * mean_f:.1f}%**\n"
-            if math.isfinite(mean_f) else "- mean success, fixed weights: – (no finished run)\n",
-            f"- relative improvement: **{100 * rel:+.1f}%**\n\n" if math.isfinite(rel)
+            if math.isfinite(mean_f)
+            else "- mean success, fixed weights: – (no finished run)\n",
+            f"- relative improvement: **{100 * rel:+.1f}%**\n\n"
+            if math.isfinite(rel)
             else "- relative improvement: undefined (fixed-weight success is 0 or missing)\n\n",
         ]
         rows = []
         for h, o in tasks:
             a, f = agg.get((h, o, "anneal"), {}), agg.get((h, o, "fixed"), {})
-            rows.append({"hand": h, "object": o,
-                         "anneal": _pm(a), "fixed": _pm(f),
-                         "runs": f"{a.get('n_ok', 0) + f.get('n_ok', 0)}/{a.get('n', 0) + f.get('n', 0)}"})
-        md.append(C.markdown_table(rows, ["hand", "object", "anneal", "fixed", "runs"],
-                                   ["hand", "object", "success % (annealing)", "success % (fixed)", "ok runs"]))
-        md += ["\n", C.md_image(heat, out, "success heatmap with annealing"), "\n",
-               C.md_image(bars, out, "with vs without annealing"), "\n"]
+            rows.append(
+                {
+                    "hand": h,
+                    "object": o,
+                    "anneal": _pm(a),
+                    "fixed": _pm(f),
+                    "runs": f"{a.get('n_ok', 0) + f.get('n_ok', 0)}/{a.get('n', 0) + f.get('n', 0)}",
+                }
+            )
+        md.append(
+            C.markdown_table(
+                rows,
+                ["hand", "object", "anneal", "fixed", "runs"],
+                ["hand", "object", "success % (annealing)", "success % (fixed)", "ok runs"],
+            )
+        )
+        md += [
+            "\n",
+            C.md_image(heat, out, "success heatmap with annealing"),
+            "\n",
+            C.md_image(bars, out, "with vs without annealing"),
+            "\n",
+        ]
         if curves is not None:
             md += [C.md_image(curves, out, "training curves"), "\n"]
         C.write_csv(out / "grid.csv", [_flat(r) for r in low])
@@ -485,16 +536,29 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
             agg = aggregate(arc, "add_auc3")
             objs = sorted({r["spec"]["object"] for r in arc})
             rows = []
-            for mode, name in (("fixed", "w/o annealing (DexMachina-style fixed weights)"), ("anneal", "EaDex (annealing)")):
+            for mode, name in (
+                ("fixed", "w/o annealing (DexMachina-style fixed weights)"),
+                ("anneal", "EaDex (annealing)"),
+            ):
                 row: dict[str, Any] = {"setting": name}
                 for o in objs:
                     vals = [agg[(h, o, mode)] for h in args.arctic_hands if (h, o, mode) in agg]
                     row[o] = " / ".join(_pm(v) for v in vals) if vals else "–"
                 rows.append(row)
-            md.append(C.markdown_table(rows, ["setting"] + objs,
-                                       ["setting"] + [f"{o} (ADD-AUC3 %, {'/'.join(args.arctic_hands)})" for o in objs]))
-            bars = plot_bars(agg, [(h, o) for h in args.arctic_hands for o in objs], out / "arctic_add_auc.png",
-                             "ARCTIC: ADD-AUC3 with vs without annealing", "ADD-AUC3 (%)")
+            md.append(
+                C.markdown_table(
+                    rows,
+                    ["setting"] + objs,
+                    ["setting"] + [f"{o} (ADD-AUC3 %, {'/'.join(args.arctic_hands)})" for o in objs],
+                )
+            )
+            bars = plot_bars(
+                agg,
+                [(h, o) for h in args.arctic_hands for o in objs],
+                out / "arctic_add_auc.png",
+                "ARCTIC: ADD-AUC3 with vs without annealing",
+                "ADD-AUC3 (%)",
+            )
             md += ["\n", C.md_image(bars, out, "ARCTIC ADD-AUC3"), "\n"]
             C.write_csv(out / "grid_arctic.csv", [_flat(r) for r in arc])
         else:
@@ -506,8 +570,10 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
         md += [f"- run `{r['key']}` failed: {str(r.get('error'))[:300]}\n" for r in failed]
         md += [f"- run `{k}` has no result yet (rerun the command to continue)\n" for k in missing]
     wall = sum(float(r.get("wall_s") or 0.0) for r in results)
-    md.append(f"\n{len(results)} results ({len(failed)} failed), {wall:.0f} s of run time in all. "
-              "Per-run results: `results/*.json`; run folders: `runs/`.\n")
+    md.append(
+        f"\n{len(results)} results ({len(failed)} failed), {wall:.0f} s of run time in all. "
+        "Per-run results: `results/*.json`; run folders: `runs/`.\n"
+    )
     return C.atomic_write_text(out / "summary.md", "".join(md))
 
 
@@ -523,11 +589,22 @@ def _pm(g: dict[str, Any]) -> str:
 
 def _flat(r: dict[str, Any]) -> dict[str, Any]:
     s, ev, tr = r["spec"], r.get("eval") or {}, r.get("train") or {}
-    return {"key": r["key"], **s, "status": r.get("status"), "success_rate": ev.get("success_rate"),
-            "final_angle_mean_deg": ev.get("final_angle_mean_deg"), "add_auc": ev.get("add_auc"),
-            "add_auc3": ev.get("add_auc3"), "train_success_recent": tr.get("success_rate_recent"),
-            "w_imi_final": tr.get("w_imi"), "w_bc_final": tr.get("w_bc"), "train_s": tr.get("train_s"),
-            "wall_s": r.get("wall_s"), "attempts": r.get("attempts"), "error": r.get("error")}
+    return {
+        "key": r["key"],
+        **s,
+        "status": r.get("status"),
+        "success_rate": ev.get("success_rate"),
+        "final_angle_mean_deg": ev.get("final_angle_mean_deg"),
+        "add_auc": ev.get("add_auc"),
+        "add_auc3": ev.get("add_auc3"),
+        "train_success_recent": tr.get("success_rate_recent"),
+        "w_imi_final": tr.get("w_imi"),
+        "w_bc_final": tr.get("w_bc"),
+        "train_s": tr.get("train_s"),
+        "wall_s": r.get("wall_s"),
+        "attempts": r.get("attempts"),
+        "error": r.get("error"),
+    }
 
 
 # ---------------------------------------------------------------------------- CLI
@@ -553,8 +630,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--max-runs", type=int, default=None, help="launch at most this many pending runs")
     ap.add_argument("--skip-failed", action="store_true", help="do not retry runs that failed before")
     ap.add_argument("--summary-only", action="store_true", help="only redraw the summary from existing results")
-    ap.add_argument("--quick", action="store_true",
-                    help="the full 3×3×{anneal,fixed} grid, 1 seed, tiny budget (< 20 min on 2 cores)")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the full 3×3×{anneal,fixed} grid, 1 seed, tiny budget (< 20 min on 2 cores)",
+    )
     return ap
 
 
@@ -569,8 +649,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     if args.demo == "hold":
-        notes.append("demo `hold` (built-in demos not importable): the lid never opens in the reference, so "
-                     "success stays near 0; these numbers test the machinery, not the method")
+        notes.append(
+            "demo `hold` (built-in demos not importable): the lid never opens in the reference, so "
+            "success stays near 0; these numbers test the machinery, not the method"
+        )
     if args.arctic:
         fn, why = arctic_builder()
         if fn is None:
@@ -585,8 +667,9 @@ def main(argv: list[str] | None = None) -> int:
                 args.arctic = False
     specs = plan(args)
     todo = [s for s in specs if not is_finished(out, s, args.skip_failed)]
-    print(f"{len(specs)} runs planned, {len(specs) - len(todo)} finished before, {len(todo)} to run -> {out}",
-          flush=True)
+    print(
+        f"{len(specs)} runs planned, {len(specs) - len(todo)} finished before, {len(todo)} to run -> {out}", flush=True
+    )
     if args.max_runs is not None:
         todo = todo[: args.max_runs]
     if todo and not args.summary_only:

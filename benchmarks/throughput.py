@@ -148,10 +148,13 @@ def measure(
         raw = _raw_steppers(sim, env.spec.substeps)
         row["raw_engine"] = raw.pop("_engine", "not reachable")  # type: ignore[arg-type]
 
+        def env_step() -> None:
+            env.step(zeros)
+
         def backend_step() -> None:
             sim.step()
 
-        fns: dict[str, Callable[[], None]] = {"env": lambda: env.step(zeros), "backend": backend_step, **raw}
+        fns: dict[str, Callable[[], None]] = {"env": env_step, "backend": backend_step, **raw}
         best: dict[str, float] = {}
         for _ in range(rounds):  # interleaved rounds, best of: robust to other load on a shared machine
             for key, fn in fns.items():
@@ -190,14 +193,42 @@ def run_child(args: argparse.Namespace, backend: str, n: int) -> dict[str, Any]:
     return {"backend": backend, "num_envs": n, "error": f"child exited {p.returncode}: {tail}"[:300]}
 
 
-def write_report(out: Path, rows: list[dict[str, Any]], args: argparse.Namespace, info: dict[str, Any],
-                 skipped: dict[str, str], wall: float) -> Path:
+def write_report(
+    out: Path,
+    rows: list[dict[str, Any]],
+    args: argparse.Namespace,
+    info: dict[str, Any],
+    skipped: dict[str, str],
+    wall: float,
+) -> Path:
     """``throughput.csv`` + ``throughput.md`` in ``out``."""
     C.write_csv(out / "throughput.csv", rows, COLUMNS)
-    cols = ["backend", "num_envs", "env_sps", "backend_sps", "raw_sps", "raw_threaded_sps", "env_over_raw",
-            "backend_over_raw", "env_over_backend", "build_s", "peak_rss_mb"]
-    heads = ["backend", "envs", "env steps/s", "backend steps/s", "raw steps/s", "raw threaded steps/s",
-             "env / raw", "backend / raw", "env / backend", "build (s)", "peak RSS (MB)"]
+    cols = [
+        "backend",
+        "num_envs",
+        "env_sps",
+        "backend_sps",
+        "raw_sps",
+        "raw_threaded_sps",
+        "env_over_raw",
+        "backend_over_raw",
+        "env_over_backend",
+        "build_s",
+        "peak_rss_mb",
+    ]
+    heads = [
+        "backend",
+        "envs",
+        "env steps/s",
+        "backend steps/s",
+        "raw steps/s",
+        "raw threaded steps/s",
+        "env / raw",
+        "backend / raw",
+        "env / backend",
+        "build (s)",
+        "peak RSS (MB)",
+    ]
     md = [
         "# Throughput: EaDexEnv vs backend vs raw engine\n",
         f"Scene: {args.hand} × {args.object} (both hands), demo `{args.demo}`, zero actions; "
@@ -208,16 +239,19 @@ def write_report(out: Path, rows: list[dict[str, Any]], args: argparse.Namespace
         "chunked over a thread pool as the MuJoCo backend does.\n",
         C.info_block(info),
         C.markdown_table(rows, cols, heads),
-        "\nRaw engine calls: " + "; ".join(sorted({f"{r['backend']}: {r.get('raw_engine')}" for r in rows
-                                                   if r.get("raw_engine")})) + ".\n",
+        "\nRaw engine calls: "
+        + "; ".join(sorted({f"{r['backend']}: {r.get('raw_engine')}" for r in rows if r.get("raw_engine")}))
+        + ".\n",
     ]
     errs = [r for r in rows if r.get("error")]
     if errs or skipped:
         md.append("\n## Not measured\n")
         md += [f"- {b}: {why}\n" for b, why in skipped.items()]
         md += [f"- {r['backend']} × {r['num_envs']} envs: {r['error']}\n" for r in errs]
-    md.append(f"\nTotal wall time {wall:.0f} s. Reproduce: `python benchmarks/throughput.py "
-              f"{'--quick' if args.quick else ''} --out {out}`.\n")
+    md.append(
+        f"\nTotal wall time {wall:.0f} s. Reproduce: `python benchmarks/throughput.py "
+        f"{'--quick' if args.quick else ''} --out {out}`.\n"
+    )
     return C.atomic_write_text(out / "throughput.md", "".join(md))
 
 

@@ -108,4 +108,11 @@ def test_cli_capture_smooth_fit_view(tmp_path: Path, shared: Path, model: Path) 
         img = cv2.imread(str(tmp_path / name))
         assert img is not None and img.std() > 5
     assert int(cv2.VideoCapture(str(tmp_path / "k.mp4")).get(cv2.CAP_PROP_FRAME_COUNT)) == 5
-    assert main(["capture", "--source", "webcam", "--out", str(out)]) == 1  # clear error, no traceback
+    # unknown source: a clear error, no traceback
+    assert main(["capture", "--source", "webcam", "--out", str(out), "--model", str(model)]) == 1
+
+
+def test_record_session_empty_source(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no frames"):
+        record_session([], lid_open(1.0), OnlineFitter(HandFitter(SkeletonHand())), tmp_path, detector=None)
+    assert not any(tmp_path.iterdir())

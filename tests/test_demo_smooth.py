@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from test_demo_arctic import make_sequence
 
 from eadex.demo.smooth import gaussian_kernel, smooth_array, smooth_axis_angle, smooth_sequence
 from eadex.math3d import axis_angle_to_quat, quat_angle
-from tests.test_demo_arctic import make_sequence
 
 
 def test_kernel_and_eq3_by_hand() -> None:

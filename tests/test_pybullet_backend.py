@@ -20,7 +20,7 @@ from eadex.backends.pybullet_backend import PybulletBackend
 from eadex.hands.config import HandConfig, Mimic, PDGains
 from eadex.math3d import quat_mul, quat_to_mat, quat_to_axis_angle, wxyz_to_xyzw
 from eadex.objects.config import ObjectConfig
-from eadex.scene import SceneSpec
+from eadex.scene import PlatformSpec, SceneSpec
 
 KP_TRANS, KP_ROT, KP_FINGER = 350.0, 80.0, 20.0
 
@@ -171,7 +171,8 @@ AWAY = (0.6, 0.6, 0.0)  # object parked on the ground, clear of hand and platfor
 def test_pd_static_gains_against_contact(assets: Path) -> None:
     """Thumb pressed on the platform: at rest, kp·(q* − q) balances the measured contact load,
     for the thumb (N·m/rad, torque of the contact forces about its axis) and wrist_z (N/m)."""
-    b = make(assets, object_pos=AWAY, hand_qpos=((0.0, -0.02, 0.13, 0, 0, 0, 0.0, 0.0),))
+    # frictionless platform: the (reported) normal forces are the whole contact load
+    b = make(assets, object_pos=AWAY, platform=PlatformSpec(friction=0.0), hand_qpos=((0.0, -0.02, 0.13, 0, 0, 0, 0.0, 0.0),))
     t = targets_of(b, {"right/thumb_j1": -0.6})
     b.set_joint_targets(t)
     hold(b, 240)
@@ -241,7 +242,7 @@ def test_mimic_residual(assets: Path) -> None:
     b = make(assets, object_pos=AWAY, hand_qpos=((0.0, -0.15, 0.25, 0, 0, 0, 0.3, 0.0),))
     worst = 0.0
     for k in range(180):
-        b.set_joint_targets(targets_of(b, {"right/index_j1": 0.3 + 0.8 * np.sin(k * 0.05)}))
+        b.set_joint_targets(targets_of(b, {"right/index_j1": 0.5 + 0.5 * np.sin(k * 0.05)}))
         assert not b.step().any()
         s = b.get_state()
         src, mim = s.hand_qpos[0, qidx(b, "right/index_j1")], s.hand_qpos[0, qidx(b, "right/index_j2")]

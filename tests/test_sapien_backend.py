@@ -313,6 +313,9 @@ def test_resting_object_contact_is_weight(assets: dict[str, Path]) -> None:
     assert np.abs(p[:, :2]).max() < 0.05
     assert np.abs(c.force[:, c.body_index("object/top")]).max() < 1e-6
     assert np.abs(c.force[:, : len(b.hand_link_names)]).max() < 1e-6
+    for env in b._envs:  # PhysX hands back the very component wrappers the backend keys on
+        for con in env.scene.get_contacts():
+            assert all(id(x) in env.kinds_by_obj for x in con.bodies)
     b.close()
 
 

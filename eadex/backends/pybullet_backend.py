@@ -60,6 +60,10 @@ HAND_FRICTION = 1.0
 OBJECT_FRICTION = 1.0
 GROUND_FRICTION = 1.0
 _MAX_JOINT_VELOCITY = 1.0e4
+_CONTACT_COMPLIANCE = 1.0e-9  # regularisation of the contact rows of the PD prediction
+_PREDICT_MAX_PENETRATION = 5.0e-4  # m; deeper contacts are left out of the PD prediction
+_STICK_ROWS = 3
+_ACTIVE_SET_ITERS = 6  # contact mode updates (stick / slide / off) of the PD prediction
 _COL_BOTTOM, _COL_TOP, _COL_PLATFORM, _COL_HAND = 0, 1, 2, 3
 _HAND_FLAGS = p.URDF_USE_INERTIA_FROM_FILE
 _SELF_FLAGS = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
@@ -107,14 +111,52 @@ class _Hand:
     collision_links: list[str] = field(default_factory=list)
 
 
+@dataclass
+class _HandStep:
+    """Per-physics-step quantities of one hand (PyBullet DoF order)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    a: np.ndarray  # M + dt·kv
+    rhs: np.ndarray  # kp (q* − q − dt q̇) − kv q̇ + τ_gc − bias
+    spring: np.ndarray  # kp (q* − q − dt q̇)
+    kv: np.ndarray
+    tgc: np.ndarray
+
+
+@dataclass
+class _ObjectModel:
+    """The object as two rigid bodies, generalised velocity u = (v_com_bottom, ω, θ̇), world frame."""
+
+    mass: np.ndarray  # (7, 7)
+    force: np.ndarray  # (7,) gravity
+    u: np.ndarray  # (7,)
+    com: np.ndarray  # bottom COM
+    hinge: np.ndarray  # hinge point
+    axis: np.ndarray  # hinge axis (world)
+
+    def point_jacobian(self, on_top: bool, pos: np.ndarray) -> np.ndarray:
+        """(3, 7) linear Jacobian of a world point fixed to the bottom or the top part."""
+        jac = np.hstack([np.eye(3), -_skew(pos - self.com), np.zeros((3, 1))])
+        if on_top:
+            jac[:, 6] = np.cross(self.axis, pos - self.hinge)
+        return jac
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix: ``_skew(a) @ b == a × b``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
 class PybulletBackend:
     """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring)."""
 
-    def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
+    def __init__(self, spec: SceneSpec, num_envs: int = 1, contact_aware_pd: bool = True) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.spec = spec
         self.num_envs = int(num_envs)
+        self.contact_aware_pd = bool(contact_aware_pd)
         self._closed = False
         self._clients: list[int] = []
         self._hands: list[_Hand] = []
@@ -128,6 +170,7 @@ class PybulletBackend:
         self._targets = np.tile(self._init_targets, (self.num_envs, 1))
         self._diverged = np.zeros(self.num_envs, dtype=bool)
         self._stale_contacts = np.zeros(self.num_envs, dtype=bool)
+        self._last_contacts: list[tuple] = [()] * self.num_envs  # getContactPoints after the last physics step
         # per env: (raw COM pose/velocity read back after set_state, the protocol values written)
         self._frame_cache: list[tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None]
         self._frame_cache = [None] * self.num_envs
@@ -332,6 +375,12 @@ class PybulletBackend:
             raise ValueError(f"{spec.object.urdf}: no joint {spec.object.joint!r}; has {sorted(oj)}")
         self._hinge = oj[spec.object.joint]
         self._top = oln["top"]
+        hinfo = p.getJointInfo(obj, self._hinge, **kw)
+        if hinfo[2] != p.JOINT_REVOLUTE:
+            raise ValueError(f"{spec.object.urdf}: joint {spec.object.joint!r} must be revolute")
+        self._hinge_axis = np.asarray(hinfo[13], dtype=np.float64)  # in the top link frame
+        db, dt_ = p.getDynamicsInfo(obj, -1, **kw), p.getDynamicsInfo(obj, self._top, **kw)
+        self._obj_inertia = (db[0], np.asarray(db[2]), dt_[0], np.asarray(dt_[2]))
         add_frame("object/bottom", obj, -1)
         add_frame("object/top", obj, self._top)
         self._frames = _Frames(np.asarray(frames_com, dtype=np.float64), np.asarray(frames_q, dtype=np.float64))
@@ -467,9 +516,7 @@ class PybulletBackend:
         lin = cl + np.cross(ca, pos - cp)
         for e in range(n):
             cache = self._frame_cache[e]
-            if cache is not None and all(
-                np.array_equal(x, y) for x, y in zip(cache[0], (cp[e], cq[e], cl[e], ca[e]))
-            ):
+            if cache is not None and all(np.array_equal(x, y) for x, y in zip(cache[0], (cp[e], cq[e], cl[e], ca[e]))):
                 pos[e], quat[e], lin[e], ca[e] = cache[1]
         return SimState(
             hand_qpos=hq,
@@ -529,6 +576,7 @@ class PybulletBackend:
             self._frame_cache[e] = (raw, (pos[r].copy(), quat[r].copy(), lv[r].copy(), av[r].copy()))
             self._reset_contact_cache(c)
             self._stale_contacts[e] = True
+            self._last_contacts[e] = ()
 
     def _reset_contact_cache(self, c: int) -> None:
         """Drop the persistent contact manifolds (solver warm start) of client ``c``."""
@@ -548,8 +596,8 @@ class PybulletBackend:
         self._targets[ids] = t
 
     # ------------------------------------------------------------------ stepping
-    def _apply_pd(self, c: int, hand: _Hand, target: np.ndarray) -> None:
-        """Stable-PD, mimic-coupling and gravity-compensation torques of one hand for the next physics step."""
+    def _hand_terms(self, c: int, hand: _Hand, target: np.ndarray) -> _HandStep:
+        """State, mass matrix, gravity compensation and PD right-hand side of one hand."""
         kw = {"physicsClientId": c}
         dt = self.spec.timestep
         q, qd = self._hand_q(c, hand)
@@ -564,23 +612,170 @@ class PybulletBackend:
         comp = self.spec.gravity_compensation
         tgc = comp * np.asarray(p.calculateInverseDynamics(hand.body, ql, zeros, zeros, **kw)) if comp else np.zeros(n)
         mass = np.asarray(p.calculateMassMatrix(hand.body, ql, **kw))
-        kp, kv = hand.kp, hand.kv + hand.damping
-        spring = kp * (qt - q - dt * qd)
-        a = mass + dt * np.diag(kv)
-        rhs = spring - kv * qd + tgc - bias
-        m = len(hand.mimic_dof)
-        if m:
-            # mimic rows: J_c (q + dt q̇ + dt² q̈) = offset, force J_cᵀ λ on mimic and source (an equality)
-            jc = hand.mimic_jac
-            b = (hand.mimic_off - jc @ (q + dt * qd)) / (dt * dt)
-            kkt = np.block([[a, -jc.T], [jc, np.zeros((m, m))]])
-            sol = np.linalg.solve(kkt, np.concatenate([rhs, b]))
-            qdd, lam = sol[:n], np.clip(sol[n:], -hand.mimic_flim, hand.mimic_flim)
-        else:
-            qdd, lam = np.linalg.solve(a, rhs), np.zeros(0)
-        tau_pd = np.clip(spring - kv * (qd + dt * qdd), -hand.flim, hand.flim)
-        tau = tau_pd + tgc + (hand.mimic_jac.T @ lam if m else 0.0)
-        p.setJointMotorControlArray(hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), **kw)
+        kv = hand.kv + hand.damping
+        spring = hand.kp * (qt - q - dt * qd)
+        return _HandStep(q, qd, mass + dt * np.diag(kv), spring - kv * qd + tgc - bias, spring, kv, tgc)
+
+    def _apply_pd(self, c: int, e: int) -> None:
+        """Stable-PD, mimic-coupling and gravity-compensation torques of every hand for the next physics step.
+
+        ``(M + dt·kv) q̈ = kp (q* − q − dt q̇) − kv q̇ + τ_gc − bias`` predicts each hand's motion; the
+        mimic couplings and the contacts of the last physics step that touch a hand (sticking,
+        sliding or released by an active-set loop over the friction cone; with the object's rigid-body
+        dynamics and its support contacts when it is involved) are added to that prediction, so a
+        blocked joint gets its full static PD torque ``kp (q* − q)`` while a free one keeps the
+        unconditionally stable implicit damping.
+        """
+        dt = self.spec.timestep
+        tgt = self._targets[e]
+        steps = [self._hand_terms(c, h, tgt[sl]) for h, sl in zip(self._hands, self._act_slices)]
+        sizes = [len(hs.q) for hs in steps]
+        offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        nh = int(offs[-1])
+        # contacts that carried force in the last step; deep penetrations are being pushed apart by
+        # Bullet's recovery, not holding anything, and stay out of the prediction
+        contacts = [
+            cp
+            for cp in (self._last_contacts[e] if self.contact_aware_pd else ())
+            if cp[9] > 0.0 and cp[8] > -_PREDICT_MAX_PENETRATION
+        ]
+        hand_ct = [cp for cp in contacts if cp[1] in self._hand_body_set or cp[2] in self._hand_body_set]
+        use_obj = bool(hand_ct) and any(self._bodies["object"] in (cp[1], cp[2]) for cp in hand_ct)
+        rows_c: list[np.ndarray] = []  # (3, ntot) per contact: normal, friction 1, friction 2
+        b_c: list[np.ndarray] = []
+        mu_c: list[float] = []
+        ntot = nh + (7 if use_obj else 0)
+        a = np.zeros((ntot, ntot))
+        rhs = np.zeros(ntot)
+        vel = np.zeros(ntot)
+        for hs, o0, o1 in zip(steps, offs[:-1], offs[1:]):
+            a[o0:o1, o0:o1] = hs.a
+            rhs[o0:o1] = hs.rhs
+            vel[o0:o1] = hs.qd
+        if hand_ct:
+            obj = self._object_model(c) if use_obj else None
+            if obj is not None:
+                a[nh:, nh:], rhs[nh:], vel[nh:] = obj.mass, obj.force, obj.u
+            obj_id = self._bodies["object"]
+            cts = hand_ct + (
+                [cp for cp in contacts if obj_id in (cp[1], cp[2]) and cp not in hand_ct] if use_obj else []
+            )
+            for cp in cts:
+                jrel = np.zeros((3, ntot))
+                for body, link, pos, sgn in ((cp[1], cp[3], cp[5], 1.0), (cp[2], cp[4], cp[6], -1.0)):
+                    if body in self._hand_body_set:
+                        k = self._hand_bodies.index(body)
+                        jac = self._point_jacobian(c, self._hands[k], link, np.asarray(pos), steps[k])
+                        jrel[:, offs[k] : offs[k + 1]] += sgn * jac
+                    elif body == obj_id and obj is not None:
+                        jrel[:, nh:] += sgn * obj.point_jacobian(link == self._top, np.asarray(pos))
+                if not np.any(jrel):
+                    continue
+                dirs = np.array([cp[7], cp[11], cp[13]], dtype=np.float64)  # normal on B, friction dirs
+                rows = dirs @ jrel
+                rows_c.append(rows)
+                b_c.append(-(rows @ vel) / dt)  # the contact points stay together at the end of the step
+                mu_c.append(self._pair_friction(cp[1], cp[2]))
+        rows_m, b_m = [], []
+        for hand, hs, o0, o1 in zip(self._hands, steps, offs[:-1], offs[1:]):
+            for r in range(len(hand.mimic_dof)):
+                row = np.zeros(ntot)
+                row[o0:o1] = hand.mimic_jac[r]
+                rows_m.append(row)
+                # J_c (q + dt q̇ + dt² q̈) = offset
+                b_m.append(float((hand.mimic_off[r] - hand.mimic_jac[r] @ (hs.q + dt * hs.qd)) / (dt * dt)))
+        nm = len(rows_m)
+        # active set per contact: 3 = sticking (normal + friction rows), 1 = sliding (normal), 0 = off
+        mode = [_STICK_ROWS] * len(rows_c)
+        qdd: np.ndarray = np.zeros(ntot)
+        lam: np.ndarray = np.zeros(0)
+        for _ in range(_ACTIVE_SET_ITERS):
+            jr = np.concatenate([np.array(rows_m).reshape(-1, ntot)] + [r[:m] for r, m in zip(rows_c, mode)])
+            br = np.concatenate([np.array(b_m)] + [bb[:m] for bb, m in zip(b_c, mode)])
+            k = len(br)
+            if k:
+                # a tiny compliance on the contact rows keeps redundant contacts (4 corners of a face) solvable
+                reg = np.diag(np.concatenate([np.zeros(nm), np.full(k - nm, _CONTACT_COMPLIANCE)]))
+                kkt = np.block([[a, -jr.T], [jr, reg]])
+                sol = np.linalg.solve(kkt, np.concatenate([rhs, br]))
+                qdd, lam = sol[:ntot], sol[ntot:]
+            else:
+                qdd, lam = np.linalg.solve(a, rhs), np.zeros(0)
+            changed, at = False, nm
+            for i, m in enumerate(mode):
+                li = lam[at : at + m]
+                at += m
+                if m and li[0] < 0.0:
+                    mode[i], changed = 0, True
+                elif m == 3 and np.hypot(li[1], li[2]) > mu_c[i] * li[0]:
+                    mode[i], changed = 1, True
+            if not changed:
+                break
+        lam_m = lam[:nm]
+        mi = 0
+        for hand, hs, o0, o1 in zip(self._hands, steps, offs[:-1], offs[1:]):
+            acc = qdd[o0:o1]
+            tau = np.clip(hs.spring - hs.kv * (hs.qd + dt * acc), -hand.flim, hand.flim) + hs.tgc
+            m = len(hand.mimic_dof)
+            if m:
+                tau += hand.mimic_jac.T @ np.clip(lam_m[mi : mi + m], -hand.mimic_flim, hand.mimic_flim)
+                mi += m
+            p.setJointMotorControlArray(
+                hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+            )
+
+    def _pair_friction(self, a: int, b: int) -> float:
+        """Coulomb coefficient of a body pair as Bullet combines it (product of the two)."""
+
+        def mu(body: int) -> float:
+            if body == self._platform:
+                return float(self.spec.platform.friction)
+            if body == self._bodies["ground"]:
+                return GROUND_FRICTION
+            return HAND_FRICTION if body in self._hand_body_set else OBJECT_FRICTION
+
+        return mu(a) * mu(b)
+
+    def _point_jacobian(self, c: int, hand: _Hand, link: int, pos: np.ndarray, hs: _HandStep) -> np.ndarray:
+        """(3, n) linear Jacobian of the world point ``pos`` fixed to ``link`` of ``hand``."""
+        if link < 0:
+            return np.zeros((3, len(hs.q)))
+        st = p.getLinkState(hand.body, link, computeForwardKinematics=1, physicsClientId=c)
+        com, orn = np.asarray(st[0]), xyzw_to_wxyz(np.asarray(st[1]))
+        local = quat_to_mat(orn).T @ (pos - com)
+        n = len(hs.q)
+        lin, _ = p.calculateJacobian(
+            hand.body, link, local.tolist(), hs.q.tolist(), hs.qd.tolist(), [0.0] * n, physicsClientId=c
+        )
+        return np.asarray(lin)
+
+    def _object_model(self, c: int) -> _ObjectModel:
+        """Rigid two-body model of the object (bottom free, top on the hinge) at its current state."""
+        kw = {"physicsClientId": c}
+        obj = self._bodies["object"]
+        cb, qb = p.getBasePositionAndOrientation(obj, **kw)
+        vb, wb = p.getBaseVelocity(obj, **kw)
+        st = p.getLinkState(obj, self._top, computeForwardKinematics=1, **kw)
+        ct, qt = np.asarray(st[0]), xyzw_to_wxyz(np.asarray(st[1]))
+        theta_d = p.getJointState(obj, self._hinge, **kw)[1]
+        cb = np.asarray(cb)
+        rb = quat_to_mat(xyzw_to_wxyz(np.asarray(qb)))
+        rt = quat_to_mat(qt)
+        top_link = self._frames_of(["object/top"])
+        hpos, hq = top_link.link_from_com(ct[None], qt[None])
+        axis = quat_to_mat(hq[0]) @ self._hinge_axis
+        hinge = hpos[0]
+        g = np.asarray(self.spec.gravity)
+        m_b, i_b, m_t, i_t = self._obj_inertia
+        jb_v = np.hstack([np.eye(3), np.zeros((3, 4))])
+        jb_w = np.hstack([np.zeros((3, 3)), np.eye(3), np.zeros((3, 1))])
+        jt_v = np.hstack([np.eye(3), -_skew(ct - cb), np.cross(axis, ct - hinge)[:, None]])
+        jt_w = np.hstack([np.zeros((3, 3)), np.eye(3), axis[:, None]])
+        ib_w, it_w = rb @ np.diag(i_b) @ rb.T, rt @ np.diag(i_t) @ rt.T
+        mass = m_b * jb_v.T @ jb_v + jb_w.T @ ib_w @ jb_w + m_t * jt_v.T @ jt_v + jt_w.T @ it_w @ jt_w
+        force = jb_v.T @ (m_b * g) + jt_v.T @ (m_t * g)
+        u = np.concatenate([vb, wb, [theta_d]])
+        return _ObjectModel(mass, force, u, cb, hinge, axis)
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""
@@ -590,13 +785,12 @@ class PybulletBackend:
             if self._diverged[e]:
                 bad[e] = True
                 continue
-            tgt = self._targets[e]
             with np.errstate(all="ignore"):
                 try:
                     for _ in range(self.spec.substeps):
-                        for hand, sl in zip(self._hands, self._act_slices):
-                            self._apply_pd(c, hand, tgt[sl])
+                        self._apply_pd(c, e)
                         p.stepSimulation(physicsClientId=c)
+                        self._last_contacts[e] = p.getContactPoints(physicsClientId=c)
                     bad[e] = self._exploded(c)
                 except (np.linalg.LinAlgError, p.error):
                     bad[e] = True
@@ -655,10 +849,10 @@ class PybulletBackend:
         force = np.zeros((self.num_envs, nb, nt, 3))
         wpos = np.zeros((self.num_envs, nb, nt, 3))
         wsum = np.zeros((self.num_envs, nb, nt))
-        for e, c in enumerate(self._clients):
+        for e in range(self.num_envs):
             if self._stale_contacts[e] or self._diverged[e]:
                 continue
-            for cp in p.getContactPoints(physicsClientId=c):
+            for cp in self._last_contacts[e]:
                 fn = cp[9]
                 if fn == 0.0:
                     continue

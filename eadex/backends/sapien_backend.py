@@ -1,34 +1,54 @@
 """SAPIEN 3 (PhysX CPU) implementation of :class:`~eadex.backends.base.SimBackend`.
 
-Layout: one ``sapien.Scene`` with its own ``PhysxCpuSystem`` per env, no render system (ever:
-URDF ``<visual>`` elements are dropped before building). Measured against one shared PhysX
-scene (envs spatially offset, or co-located and separated by collision bits) the shared scene
-steps ~1.5x faster in raw physics, but needs float32 world offsets (precision falls with the
-offset), the bit variant caps at 32 envs and slows down from the cross-env broad phase, and
-per-env scenes keep every env bit-identical and independent (own contact cache, own islands).
+Layout: one ``sapien.Scene`` with its own ``PhysxCpuSystem`` per env and no render system, ever
+(URDF ``<visual>`` elements are stripped before SAPIEN's loader sees them). Measured on this
+2-core machine (CPU time, two Allegro hands + box): per-env scenes 3.4k / 2.1k env-substeps/s
+at 4 / 16 envs, one shared scene with envs 2 m apart 2.8k / 2.6k; co-located envs separated by
+collision bits fell behind at 32 envs (cross-env broad phase) and cap at 32. Sharing gains
+nothing clear, costs float32 precision through the world offsets, and couples envs; per-env
+scenes keep every env independent and bit-identical for equal inputs. ``scene.step`` holds the
+GIL, so envs are stepped one after the other (a thread pool measured slower).
 
 Each scene holds: a ground plane (z = 0, collision only), the platform (static box), each hand
 (URDF, root link fixed at the world origin, ``<mimic>`` NOT turned into a tendon) and the object
-(URDF, free root ``bottom``, passive ``hinge``). Physical parameters (module constants below):
-PhysX TGS, ``spec.timestep``, ``SOLVER_ITERATIONS`` per articulation, sleeping disabled, joint
-friction / link damping 0, friction 1.0 on hands, object and ground (PhysX averages the two
-materials of a pair), ``spec.platform.friction`` on the platform, restitution 0.
+(URDF, free root ``bottom``, passive undriven ``hinge``). Physical parameters (constants below):
+PhysX PGS (TGS reports a spurious joint velocity on a drive holding a static load), timestep
+``spec.timestep``, ``SOLVER_ITERATIONS`` per articulation, sleeping off, joint friction and link
+damping 0 (SAPIEN defaults 0.05), link speed caps raised, friction ``FRICTION`` on hands, object
+and ground and ``spec.platform.friction`` on the platform (PhysX averages a pair), restitution 0,
+SAPIEN's default contact offset (1 cm) and rest offset (0).
 
 Drives: PhysX articulation drives in ``force`` mode, ``set_drive_properties(kp, kv,
-force_limit)`` with the config's gains: force = kp (q* - q) - kv q' in N / N·m (verified by
-test against a static load). Mimic joints get drive targets ``mult * q_src* + offset`` with the
-finger gains (coupled targets, not a tendon). The object hinge has no drive.
+force_limit)`` with the config's gains: force = kp (q* - q) - kv q' in N or N·m (tests: static
+sag = m g / kp, a step response that follows the torque-PD ODE). Mimic joints get their own
+drive with the finger gains and target ``mult * q_src* + offset`` (PhysX fixed tendons measured
+unstable on the Inspire hand); the settled residual is ~1e-7 rad, up to ~0.011 rad transiently.
 
 Gravity compensation: 1.0 -> ``disable_gravity`` on every hand link; a fraction c -> gravity
-stays on and each hand link gets ``-c m g`` at its COM every substep.
+stays on and each hand link gets ``-c m g`` at its COM before every substep.
+
+Collision groups (``_collision_words``): SAPIEN kills a shape pair when ``word2 & word2 != 0``
+and ``word3`` is equal, so each (hand, group) gets a word2 bit and palm links also carry every
+finger bit of their hand; without ``spec.hand_self_collision`` all links of a hand share one
+more bit. Parent/child links never collide (PhysX articulation default).
+
+State: PhysX's root linear velocity is the COM's; the protocol's is the ``bottom`` origin's
+(converted both ways). ``set_state`` zeroes joint accelerations (the solver reads the last
+ones), and until an env's next ``step``, ``get_state`` and ``link_poses`` return the written
+float64 numbers (links by float64 forward kinematics) instead of PhysX's float32 copies, so a
+round trip is exact. Replaying from a written state reproduces a trajectory bit for bit unless
+two articulations (e.g. both hands) are in contact: PhysX then keeps contact history that
+``set_state`` cannot clear, and replays differ at float32 noise that contact chaos can grow.
 
 Contacts come from ``get_contacts()`` after the last substep (like MuJoCo: the last physics
 step's forces, not a sum over substeps). A point's ``impulse`` is the normal impulse acting on
-``bodies[0]`` (verified by test); force = impulse / timestep, ``-`` that on ``bodies[1]``. After
-``set_state`` an env reports no contacts until its next ``step``.
+``bodies[0]`` (tests: resting box, fingertip on a lid); force = impulse / timestep on
+``bodies[0]`` and minus that on ``bodies[1]``, summed in a canonical order. Rows are the hand
+collision links in depth-first URDF order (as MuJoCo and PyBullet), then the object parts.
+After ``set_state`` an env reports no contacts until its next ``step``.
 
 Divergence (``step`` mask): non-finite state, ``|qvel| > MAX_QVEL`` or the object farther than
-``MAX_OBJECT_DIST`` from the origin. A diverged env is no longer stepped and stays flagged until
+``MAX_OBJECT_DIST`` from the origin. A diverged env is not stepped again and stays flagged until
 ``set_state`` writes it.
 """
 
@@ -56,11 +76,12 @@ SOLVER_ITERATIONS: tuple[int, int] = (12, 1)
 FRICTION = 1.0
 RESTITUTION = 0.0
 #: PhysX solver: TGS (SAPIEN's default) or PGS. TGS reports a spurious joint velocity for a drive
-#: holding a static load (0.036 m/s on a still wrist under gravity); PGS reports ~1e-7.
+#: holding a static load (0.036 m/s on a still wrist under gravity, where PGS reports 1e-7) and
+#: stepped 10-25% slower here (CPU time, 4 envs).
 USE_TGS = False
-#: persistent contact manifolds (PCM) carry contact points across steps, also across set_state
+#: persistent contact manifolds; turning them off did not make contact replays exact either
 USE_PCM = True
-#: PhysX "enhanced determinism": measured no effect on set_state replays (see module docstring), so off
+#: PhysX "enhanced determinism": measured no effect on set_state replays, so off
 ENHANCED_DETERMINISM = False
 #: cap on the speed PhysX uses to push penetrating shapes apart (m/s)
 MAX_DEPENETRATION_VELOCITY = 1.0
@@ -87,6 +108,10 @@ class _Env:
     links: dict[str, physx.PhysxArticulationLinkComponent]  # qualified name -> link
     #: entity per-scene id -> (contact row or -1, contact column or -1)
     kinds: dict[int, tuple[int, int]] = field(default_factory=dict)
+    #: the same keyed by id() of the physx component; ``bodies`` keeps those wrappers alive, so
+    #: PhysX contacts hand back these very objects (checked: a miss falls back to ``kinds``)
+    kinds_by_obj: dict[int, tuple[int, int]] = field(default_factory=dict)
+    bodies: list[physx.PhysxRigidBaseComponent] = field(default_factory=list)
     gc_links: list[tuple[physx.PhysxArticulationLinkComponent, np.ndarray]] = field(default_factory=list)
     contacts_valid: bool = False
     diverged: bool = False
@@ -160,18 +185,22 @@ def _collision_words(spec: SceneSpec) -> dict[str, list[int]]:
         return 1 << (nbit - 1)
 
     for hand in spec.hands:
+        root = ET.parse(str(hand.urdf)).getroot()
+        shaped = [lk.get("name", "") for lk in root.findall("link") if lk.find("collision") is not None]
+        # a collision link missing from the table is its own group (as in the MuJoCo backend)
+        group = {link: hand.collision_groups.get(link, link) for link in shaped}
         palm = hand.collision_groups.get(hand.palm_link, "palm")
-        groups = sorted(set(hand.collision_groups.values()) | {palm})
+        groups = sorted(set(group.values()) | {palm})
         gbit = {g: bit() for g in groups}
         whole = 0 if spec.hand_self_collision else bit()
         fingers = 0
         for g in groups:
             if g != palm:
                 fingers |= gbit[g]
-        for link, g in hand.collision_groups.items():
+        for link, g in group.items():
             w2 = gbit[g] | whole | (fingers if g == palm else 0)
             words[hand.qualify(link)] = [1, 1, w2, 1]
-        words[f"{hand.side}/*"] = [1, 1, whole, 1]  # links missing from the table (own group)
+        words[f"{hand.side}/*"] = [1, 1, whole, 1]  # links without collision shapes
     return words
 
 
@@ -360,9 +389,18 @@ class SapienBackend:
             links[f"object/{part}"] = by_name[part]
         if obj.root.name != "bottom":
             raise ValueError(f"object {spec.object.name!r}: root link must be 'bottom', got {obj.root.name!r}")
+        active = [j.name for j in obj.get_active_joints()]
+        if active != [spec.object.joint]:
+            raise ValueError(
+                f"object {spec.object.name!r}: one joint {spec.object.joint!r} expected, URDF has {active}"
+            )
         env = _Env(scene=scene, hands=hands, obj=obj, hand_joints=hand_joints, links=links)
         env.kinds[platform.per_scene_id] = (-1, _COL_PLATFORM)
         env.kinds[ground.per_scene_id] = (-1, -1)
+        for ent in (platform, ground):
+            comp = ent.find_component_by_type(physx.PhysxRigidStaticComponent)
+            env.bodies.append(comp)
+            env.kinds_by_obj[id(comp)] = env.kinds[ent.per_scene_id]
         return env
 
     def _index(self) -> None:
@@ -423,6 +461,7 @@ class SapienBackend:
                 for k, _, _, _ in self._mimic[h]:
                     joints[k].set_drive_properties(fg.kp, fg.kv, fg.force_limit, "force")
             for name, link in env.links.items():
+                env.bodies.append(link)
                 if name.startswith("object/"):
                     env.kinds[link.entity.per_scene_id] = (rows[name], _COL[name])
                 else:
@@ -431,6 +470,7 @@ class SapienBackend:
                         link.set_disable_gravity(True)
                     elif c != 0.0 and link.mass > 0:
                         env.gc_links.append((link, (-c * link.mass * g).astype(np.float32)))
+                env.kinds_by_obj[id(link)] = env.kinds[link.entity.per_scene_id]
 
     def _init_state(self) -> None:
         """Write the spec's initial state and PD targets into every env."""
@@ -616,9 +656,9 @@ class SapienBackend:
                 for link, f in env.gc_links:
                     link.add_force_torque(f, zero)
                 env.scene.step()
-            env.contacts_valid = True
             env.written = None
             bad[i] = env.diverged = self._diverged(env)
+            env.contacts_valid = not env.diverged  # a diverged env reports no contacts
         return bad
 
     @staticmethod
@@ -673,44 +713,46 @@ class SapienBackend:
         wpos = np.zeros((self.num_envs, nb, nt, 3))
         wsum = np.zeros((self.num_envs, nb, nt))
         inv_dt = 1.0 / self.spec.timestep
-        cells: list[int] = []  # flat (env, row, col) index per (point, side)
-        signs: list[float] = []
+        cell0: list[int] = []  # per touching point: flat (env, row, col) cell of bodies[0], or -1
+        cell1: list[int] = []  # the same for bodies[1] (which receives minus the impulse)
         imps: list[np.ndarray] = []
         poss: list[np.ndarray] = []
         for e, env in enumerate(self._envs):
             if not env.contacts_valid:
                 continue
-            kinds = env.kinds
+            kinds, by_obj = env.kinds, env.kinds_by_obj
             base = e * nb * nt
             for c in env.scene.get_contacts():
                 b0, b1 = c.bodies
-                r0, c0 = kinds.get(b0.entity.per_scene_id, (-1, -1))
-                r1, c1 = kinds.get(b1.entity.per_scene_id, (-1, -1))
-                sides = []
-                if r0 >= 0 and c1 >= 0:
-                    sides.append((base + r0 * nt + c1, 1.0))  # the impulse acts on bodies[0]
-                if r1 >= 0 and c0 >= 0:
-                    sides.append((base + r1 * nt + c0, -1.0))
-                if not sides:
+                k = by_obj.get(id(b0))
+                r0, c0 = k if k is not None else kinds.get(b0.entity.per_scene_id, (-1, -1))
+                k = by_obj.get(id(b1))
+                r1, c1 = k if k is not None else kinds.get(b1.entity.per_scene_id, (-1, -1))
+                k0 = base + r0 * nt + c1 if r0 >= 0 and c1 >= 0 else -1
+                k1 = base + r1 * nt + c0 if r1 >= 0 and c0 >= 0 else -1
+                if k0 < 0 and k1 < 0:
                     continue
                 for p in c.points:
-                    imp, pos = p.impulse, p.position
-                    for cell, sg in sides:
-                        cells.append(cell)
-                        signs.append(sg)
-                        imps.append(imp)
-                        poss.append(pos)
-        if cells:
-            idx = np.asarray(cells, dtype=np.int64)
-            f = np.asarray(imps, dtype=np.float64) * inv_dt
-            pts = np.asarray(poss, dtype=np.float64)
+                    imp = p.impulse
+                    if imp[0] == 0.0 and imp[1] == 0.0 and imp[2] == 0.0:
+                        continue  # speculative point (within the contact offset, not touching)
+                    cell0.append(k0)
+                    cell1.append(k1)
+                    imps.append(imp)
+                    poss.append(p.position)
+        if imps:
+            f0 = np.asarray(imps, dtype=np.float64) * inv_dt  # acts on bodies[0]
+            p0 = np.asarray(poss, dtype=np.float64)
+            idx = np.concatenate([cell0, cell1]).astype(np.int64)
+            f, pts = np.concatenate([f0, -f0]), np.concatenate([p0, p0])
+            keep = idx >= 0
+            idx, f, pts = idx[keep], f[keep], pts[keep]
             # PhysX lists contacts in an order that can differ between identical scenes: sum in a
-            # canonical order (cell, position, impulse) so equal contact sets give equal sums
+            # canonical order (cell, position, force) so equal contact sets give equal sums
             order = np.lexsort((*f.T[::-1], *pts.T[::-1], idx))
             idx, f, pts = idx[order], f[order], pts[order]
-            signs = list(np.asarray(signs)[order])
             w = np.linalg.norm(f, axis=1)
-            np.add.at(force.reshape(-1, 3), idx, f * np.asarray(signs)[:, None])
+            np.add.at(force.reshape(-1, 3), idx, f)
             np.add.at(wpos.reshape(-1, 3), idx, pts * w[:, None])
             np.add.at(wsum.reshape(-1), idx, w)
         has = wsum > 0

@@ -2,10 +2,13 @@
 
 Minimises ``Σ_i ω_i ‖J_i(θ, r, t) − Ĵ_i‖² + λ ‖θ‖²`` over the finger pose θ (45), wrist rotation
 r (3, axis-angle) and translation t (3) for a batch of hands at once, with Levenberg–Marquardt
-(Jacobians by forward-mode autodiff, ``torch.func.jacfwd`` under ``vmap``) or Adam. Works with any
-model exposing ``keypoints(rot, pose, trans, left, shape) -> (B, 21, 3)`` (``SkeletonHand``,
-``ManoPair``). Frames are warm-started from the previous result; a cold start aligns the rigid palm
-by Kabsch first.
+or Adam. Works with any model exposing ``keypoints(rot, pose, trans, left, shape) -> (B, 21, 3)``;
+LM uses the model's analytic ``keypoints_and_jacobian`` when it has one (``SkeletonHand``,
+``ManoLayer``/``ManoPair``), else forward-mode autodiff (``torch.func.jacfwd`` under ``vmap``,
+≈10× slower). Frames are warm-started from the previous result; a cold start aligns the rigid palm
+by Kabsch first. Measured on the 621 real frames (benchmarks/fit_rate.py, one core): LM with
+3 iterations/frame reaches the converged residual (2.47 mm) at ≈150 two-hand frames/s; Adam
+needs far more iterations (10/frame: 10.7 mm at ≈43 frames/s).
 """
 
 from __future__ import annotations

@@ -290,11 +290,17 @@ class ManoPair:
         left: torch.Tensor | None = None, shape: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(B, 21, 3) keypoints and (B, 21, 3, 51) Jacobian, each hand from its own side's layer."""
-        kr, jr = self.right.keypoints_and_jacobian(rot, pose, trans, None, shape)
         if left is None or not bool(left.any()):
-            return kr, jr
-        kl, jl = self.left.keypoints_and_jacobian(rot, pose, trans, None, shape)
-        return (torch.where(left[:, None, None], kl, kr), torch.where(left[:, None, None, None], jl, jr))
+            return self.right.keypoints_and_jacobian(rot, pose, trans, None, shape)
+        if bool(left.all()):
+            return self.left.keypoints_and_jacobian(rot, pose, trans, None, shape)
+        kp = rot.new_zeros(rot.shape[0], 21, 3)
+        jac = rot.new_zeros(rot.shape[0], 21, 3, 51)
+        for layer, rows in ((self.right, ~left), (self.left, left)):  # each side through its own model
+            k, j = layer.keypoints_and_jacobian(rot[rows], pose[rows], trans[rows], None,
+                                                None if shape is None else shape[rows])
+            kp[rows], jac[rows] = k, j
+        return kp, jac
 
     def keypoints(
         self, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor,

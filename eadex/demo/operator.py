@@ -49,6 +49,9 @@ class OperatorParams:
     steady_gap: float = 0.002
     steady_tip_z: float = 0.035
     lift_y: float = -0.015
+    deeper: float = 0.02
+    deeper_from_deg: float = 6.0
+    deeper_to_deg: float = 20.0
 
 
 #: Finger flexion (rad) of MCP, PIP, DIP for the lifting hook, the steadying palm and the thumb.
@@ -132,11 +135,14 @@ def scripted_sequence(
     r_in_top = _frame(np.array([np.sin(a), 0.0, -np.cos(a)]), np.array([np.cos(a), 0.0, np.sin(a)]))
     target, _ = lip_target(top, bottom, origin, p)
     t_in_top = target - r_in_top @ tip_c
+    # once the edge has lifted, the fingers slide further under the lid (the gap below has opened)
+    ramp = np.clip((np.degrees(angle) - p.deeper_from_deg) / max(p.deeper_to_deg - p.deeper_from_deg, 1e-6), 0, 1)
+    slide = (p.deeper * ramp * ramp * (3 - 2 * ramp))[:, None] * np.array([1.0, 0.0, 0.0])
     lever = float(np.hypot(target[0], target[2]))
     lead = (p.lead_dist / max(lever, 0.02)) * np.clip((t - p.approach_s) / max(p.settle_s, 1e-6), 0.0, 1.0)
     fr = part_frames(np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1)), angle + lead, obj.hinge_axis, obj.hinge_origin)
     r_rw = fr.rot[:, 1] @ r_in_top
-    p_rw = fr.pos[:, 1] + fr.rot[:, 1] @ t_in_top
+    p_rw = fr.pos[:, 1] + np.einsum("tij,tj->ti", fr.rot[:, 1], t_in_top + slide)
     back = np.array([-1.0, 0.0, 0.6]) / np.linalg.norm([-1.0, 0.0, 0.6])
     p_rw = p_rw + approach[:, None] * p.approach_dist * back
 

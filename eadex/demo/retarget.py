@@ -20,7 +20,7 @@ pose and refined with a decaying learning rate.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -39,7 +39,7 @@ from eadex.demo.contacts import (
 from eadex.demo.kinematics import Kinematics
 from eadex.demo.retargeted import RetargetedDemo
 from eadex.demo.skeleton import SkeletonHand
-from eadex.demo.smooth import smooth_sequence
+from eadex.demo.smooth import smooth_array, smooth_sequence
 from eadex.hands.config import SIDES, HandConfig, Side
 from eadex.math3d import axis_angle_to_quat, mat_to_rpy, rpy_to_mat
 from eadex.objects.config import ObjectConfig
@@ -257,8 +257,9 @@ class SideResult:
     qpos: np.ndarray  # (T, 6 + F) wrist then fingers
     keypoints: np.ndarray  # (T, len(cfg.keypoint_links), 3) robot keypoint links
     targets: np.ndarray  # (T, K, 3) scaled human targets for the finger keypoints
-    tip_error: np.ndarray  # (T, n_tips) m
+    tip_error: np.ndarray  # (T, n_tips) m, of the finger fit (before any contact shift)
     seconds: float
+    shift: np.ndarray | None = None  # (T, 3) contact-driven wrist translation, if applied
 
 
 def retarget_side(model: HandModel, human: np.ndarray, opts: RetargetOptions | None = None) -> SideResult:
@@ -360,6 +361,39 @@ def part_samples(obj: ObjectConfig) -> tuple[np.ndarray, np.ndarray]:
     return _samples_cached((str(obj.part_meshes[0]), str(obj.part_meshes[1])))
 
 
+#: MANO distal link of each fingertip keypoint (16 thumb, 17 index, 18 middle, 19 ring, 20 pinky).
+_TIP_DISTAL_LINK = {16: 15, 17: 3, 18: 6, 19: 12, 20: 9}
+
+
+def contact_shift(
+    model: HandModel, res: SideResult, human: np.ndarray, contacts: HumanContacts | None,
+    sigma: float = 4.0, max_shift: float = 0.04,
+) -> np.ndarray:
+    """Wrist translation (T, 3) moving the robot fingertips onto the human ones while those fingers touch.
+
+    Per frame: the mean of (human tip − robot tip) over fingers whose distal link has a contact,
+    clipped to ``max_shift`` and blended in/out over time with a Gaussian (σ frames); zero without
+    contacts. Finger shapes stay as solved; only the hand moves, so robot fingertips land where the
+    human touched the object (a scaled robot hand would otherwise under- or overshoot the contact)."""
+    t_len = human.shape[0]
+    if contacts is None:
+        return np.zeros((t_len, 3))
+    num = np.zeros((t_len, 3))
+    cnt = np.zeros(t_len)
+    for row, mano in zip(model.tip_rows, model.tip_mano):
+        on = contacts.part[:, _TIP_DISTAL_LINK[mano]] >= 0
+        tip_r = res.keypoints[:, model.cfg.keypoint_links.index(model.kp_links[row])]
+        num[on] += human[on, mano] - tip_r[on]
+        cnt[on] += 1.0
+    has = cnt > 0
+    shift = np.where(has[:, None], num / np.maximum(cnt, 1.0)[:, None], 0.0)
+    norm = np.linalg.norm(shift, axis=1, keepdims=True)
+    shift = shift * np.minimum(1.0, max_shift / np.maximum(norm, 1e-12))
+    w = smooth_array(has.astype(float), sigma)
+    return smooth_array(shift, sigma) / np.maximum(smooth_array(has.astype(float), sigma), 1e-6)[:, None] * np.minimum(
+        1.0, 2.0 * w)[:, None]
+
+
 def platform_offset(human: HumanDemo, platform: PlatformSpec | None = None) -> np.ndarray:
     """Translation putting frame 0's object on the platform centre (like ``EaDexEnv``'s alignment)."""
     p = platform or PlatformSpec()
@@ -372,8 +406,11 @@ def retarget_demo(
     sides: tuple[str, ...] = ("left", "right"),
     opts: RetargetOptions | None = None,
     align_to_platform: bool = True,
+    contact_correction: bool = True,
 ) -> tuple[RetargetedDemo, dict[str, SideResult]]:
-    """Retarget ``human`` to built-in hand ``hand`` on ``sides``: the RetargetedDemo and per-side results."""
+    """Retarget ``human`` to built-in hand ``hand`` on ``sides``: the RetargetedDemo and per-side results.
+
+    With ``contact_correction`` the wrist is shifted by :func:`contact_shift` while fingers touch."""
     offset = platform_offset(human) if align_to_platform else np.zeros(3)
     frames = human.frames()
     frames = PartFrames(frames.rot, frames.pos + offset)
@@ -386,7 +423,13 @@ def retarget_demo(
             if side not in sides:
                 continue
             model = hand_model(hand, side)
-            res = retarget_side(model, human.keypoints[side] + offset, opts)
+            hk = human.keypoints[side] + offset
+            res = retarget_side(model, hk, opts)
+            if contact_correction and human.contacts is not None:
+                shift = contact_shift(model, res, hk, human.contacts[side])
+                q = res.qpos.copy()
+                q[:, :3] += shift
+                res = replace(res, qpos=q, keypoints=res.keypoints + shift[:, None], shift=shift)
             results[side] = res
             qpos.append(res.qpos)
             kps.append(res.keypoints)

@@ -160,10 +160,11 @@ def record_session(
     seen = {s: np.zeros(n, bool) for s in SIDES}
     joints = np.zeros((n, 2, 21, 3))
     fitter.reset()
-    t, camera = 0, None
-    for t, frame in enumerate(frames):  # noqa: B007 - t is used after the loop
+    used, camera = 0, None
+    for t, frame in enumerate(frames):
         if t >= n:
             break
+        used = t + 1
         camera = camera or StaticCamera(intrinsics=frame.intrinsics.matrix())
         hands = detector.detect(frame.color, frame.timestamp)
         best: dict[str, HandDetection] = {}
@@ -187,9 +188,6 @@ def record_session(
         if on_frame is not None:
             on_frame(draw_overlay(frame.color, float(trajectory.arti[t]), (t + 1) / n, best.values(),
                                   f"{trajectory.name} {t + 1}/{n}"))
-    else:
-        t += 1
-    used = min(t, n)
     if used == 0:
         raise ValueError("record_session: the frame source produced no frames")
     tracks = {}

@@ -1,0 +1,69 @@
+"""``eadex render``: an MP4 of a policy rollout (run folder) or a demo replay, rendered headless by MuJoCo."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+# select a headless GL platform before anything imports mujoco (EGL via Mesa works without a GPU)
+if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+
+def _render(args: argparse.Namespace) -> int:
+    from eadex.render import Camera, render
+
+    cam = Camera(distance=args.distance, azimuth=args.azimuth, elevation=args.elevation)
+    res = render(
+        args.source,
+        args.output,
+        obj=args.object,
+        human=args.human,
+        width=args.width,
+        height=args.height,
+        every=args.every,
+        max_frames=args.max_frames,
+        camera=cam,
+        snapshot=None if args.no_snapshot else "auto",
+    )
+    where = res.video if res.video is not None else res.frames_dir
+    print(
+        f"{where}: {res.frames} frames at {res.fps:.0f} fps, final lid angle {res.final_angle_deg:.1f}°"
+        + ("" if res.success is None else f", success {res.success}")
+        + (f"; snapshot {res.snapshot}" if res.snapshot else "")
+    )
+    for n in res.notes:
+        print(f"note: {n}")
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add ``render``."""
+    p = sub.add_parser(
+        "render",
+        help="MP4 of a policy rollout (RUN folder) or a demo replay (DEMO.npz, builtin:HAND:OBJECT, hold:HAND:OBJECT)",
+    )
+    p.add_argument(
+        "source",
+        metavar="RUN|DEMO",
+        help="run folder with checkpoints/latest.pt, a RetargetedDemo .npz, builtin:HAND:OBJECT or hold:HAND:OBJECT",
+    )
+    p.add_argument("-o", "--output", default="out.mp4", help="video path (default out.mp4)")
+    p.add_argument("--object", default=None, help="object of a demo .npz that does not name it")
+    p.add_argument(
+        "--human",
+        default=None,
+        metavar="SEQ.npy",
+        help="processed ARCTIC sequence whose human hand skeleton is drawn over the scene",
+    )
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--every", type=int, default=2, help="one frame every N control steps (default 2: 30 fps)")
+    p.add_argument("--max-frames", type=int, default=None)
+    p.add_argument("--distance", type=float, default=0.85, help="camera distance to the platform (m)")
+    p.add_argument("--azimuth", type=float, default=180.0, help="camera azimuth (deg)")
+    p.add_argument("--elevation", type=float, default=-28.0, help="camera elevation (deg)")
+    p.add_argument("--no-snapshot", action="store_true", help="do not write the middle frame as OUTPUT.png")
+    p.set_defaults(func=_render)

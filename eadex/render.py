@@ -1,0 +1,485 @@
+"""Videos of the task from MuJoCo's offscreen renderer: a policy rollout or a demo replay, headless.
+
+Software rendering: when ``MUJOCO_GL`` is unset, importing this module before MuJoCo selects EGL
+(Mesa's llvmpipe works without a GPU: Debian ``libegl1 libegl-mesa0 libgl1-mesa-dri``); if MuJoCo
+was imported first without ``MUJOCO_GL``, :class:`FrameRenderer` falls back to an EGL, then OSMesa,
+context itself. The backend's model has collision geoms only (all in group 0, grey), so a copy
+gets distinct colours: platform wood, left hand blue, right hand green, object bottom orange and
+lid yellow. Overlays drawn as user geoms (``mjv_initGeom`` / ``mjv_connector``): the demo's
+reference keypoints (white spheres: where the retargeted robot hand should be) and, when a
+source sequence is known, the human hand skeleton (magenta joints, pink bones).
+
+    from eadex.render import render
+    render("hold:allegro:box", "out.mp4")          # or a run folder, a demo .npz, builtin:HAND:OBJ
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+import contextlib  # noqa: E402
+import math  # noqa: E402
+import tempfile  # noqa: E402
+from collections.abc import Callable, Sequence  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, Literal  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: MANO keypoint parents (ARCTIC order; tips 16-20 hang off 15, 3, 6, 12, 9)
+MANO_PARENTS: tuple[int, ...] = (-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14, 15, 3, 6, 12, 9)
+
+RGBA = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class SceneColors:
+    """Colours (RGBA) of the scene parts and overlays."""
+
+    ground: RGBA = (0.82, 0.82, 0.85, 1.0)
+    platform: RGBA = (0.55, 0.38, 0.22, 1.0)
+    left_hand: RGBA = (0.15, 0.35, 0.95, 1.0)
+    right_hand: RGBA = (0.1, 0.75, 0.3, 1.0)
+    object_bottom: RGBA = (0.95, 0.5, 0.05, 1.0)
+    object_top: RGBA = (0.98, 0.85, 0.1, 1.0)
+    reference: RGBA = (1.0, 1.0, 1.0, 0.9)
+    human_joint: RGBA = (0.9, 0.1, 0.8, 1.0)
+    human_bone: RGBA = (1.0, 0.5, 0.85, 0.9)
+
+
+@dataclass
+class Camera:
+    """A fixed free camera looking at the platform (angles in degrees)."""
+
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.14)
+    distance: float = 0.85
+    azimuth: float = 180.0
+    elevation: float = -28.0
+
+
+def colorize(model: mujoco.MjModel, colors: SceneColors | None = None) -> mujoco.MjModel:
+    """A copy of a backend model with every geom coloured by what it belongs to, lights and off-screen size set."""
+    c = colors or SceneColors()
+    m = _copy_model(model)
+    for g in range(m.ngeom):
+        body = m.body(int(m.geom_bodyid[g])).name
+        name = m.geom(g).name
+        if name == "ground" or (body == "world" and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE):
+            rgba = c.ground
+        elif name == "platform":
+            rgba = c.platform
+        elif body.startswith("left/"):
+            rgba = c.left_hand
+        elif body.startswith("right/"):
+            rgba = c.right_hand
+        elif body == "object/top":
+            rgba = c.object_top
+        elif body.startswith("object/"):
+            rgba = c.object_bottom
+        else:
+            continue
+        m.geom_rgba[g] = rgba
+        m.geom_matid[g] = -1
+    m.vis.headlight.ambient[:] = (0.35, 0.35, 0.35)
+    m.vis.headlight.diffuse[:] = (0.6, 0.6, 0.6)
+    m.vis.headlight.specular[:] = (0.1, 0.1, 0.1)
+    return m
+
+
+def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    import copy
+
+    return copy.deepcopy(model)
+
+
+def _gl_fallback() -> None:
+    """Point MuJoCo's renderer at an EGL (else OSMesa) context when it was imported without MUJOCO_GL."""
+    from mujoco.rendering.classic import gl_context, renderer
+
+    errors = []
+    for name in ("egl", "osmesa"):
+        try:
+            if name == "egl":
+                from mujoco.egl import GLContext
+            else:
+                from mujoco.osmesa import GLContext  # type: ignore[no-redef]
+        except Exception as e:  # missing libEGL / libOSMesa, or PyOpenGL fixed to another platform
+            errors.append(f"{name}: {type(e).__name__}: {e}")
+            continue
+        gl_context.GLContext = GLContext  # type: ignore[attr-defined]
+        renderer.GLContext = GLContext  # type: ignore[attr-defined]
+        return
+    raise RuntimeError("no OpenGL context for offscreen rendering: " + "; ".join(errors))
+
+
+class FrameRenderer:
+    """Offscreen RGB frames of a (coloured) model from a fixed camera, with sphere/capsule overlays."""
+
+    def __init__(
+        self, model: mujoco.MjModel, width: int = 640, height: int = 480, camera: Camera | None = None
+    ) -> None:
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+        self.model = model
+        try:
+            self._r = mujoco.Renderer(model, height=height, width=width)
+        except Exception as first:
+            if os.environ.get("MUJOCO_GL"):
+                raise RuntimeError(
+                    f"MuJoCo offscreen renderer (MUJOCO_GL={os.environ['MUJOCO_GL']}): {first}"
+                ) from first
+            _gl_fallback()
+            self._r = mujoco.Renderer(model, height=height, width=width)
+        cam = camera or Camera()
+        self.cam = mujoco.MjvCamera()
+        self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.cam.lookat[:] = cam.lookat
+        self.cam.distance, self.cam.azimuth, self.cam.elevation = cam.distance, cam.azimuth, cam.elevation
+        self.opt = mujoco.MjvOption()
+        self.opt.geomgroup[:] = 1
+
+    def render(
+        self,
+        data: mujoco.MjData,
+        spheres: Sequence[tuple[np.ndarray, float, RGBA]] = (),
+        capsules: Sequence[tuple[np.ndarray, np.ndarray, float, RGBA]] = (),
+    ) -> np.ndarray:
+        """(H, W, 3) uint8 RGB of ``data`` plus spheres (pos, radius, rgba) and capsules (p0, p1, radius, rgba)."""
+        self._r.update_scene(data, camera=self.cam, scene_option=self.opt)
+        scn = self._r.scene
+        eye = np.eye(3).reshape(-1)
+        for pos, radius, rgba in spheres:
+            if scn.ngeom >= scn.maxgeom:
+                break
+            mujoco.mjv_initGeom(
+                scn.geoms[scn.ngeom],
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                np.array([radius, 0.0, 0.0]),
+                np.asarray(pos, dtype=np.float64),
+                eye,
+                np.asarray(rgba, dtype=np.float32),
+            )
+            scn.ngeom += 1
+        for p0, p1, radius, rgba in capsules:
+            if scn.ngeom >= scn.maxgeom:
+                break
+            g = scn.geoms[scn.ngeom]
+            mujoco.mjv_initGeom(
+                g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), eye, np.asarray(rgba, dtype=np.float32)
+            )
+            mujoco.mjv_connector(
+                g,
+                mujoco.mjtGeom.mjGEOM_CAPSULE,
+                radius,
+                np.asarray(p0, dtype=np.float64),
+                np.asarray(p1, dtype=np.float64),
+            )
+            scn.ngeom += 1
+        return self._r.render().copy()
+
+    def close(self) -> None:
+        """Free the GL context."""
+        self._r.close()
+
+
+# ---------------------------------------------------------------------------- sources
+@dataclass
+class Source:
+    """What to render: an env factory's arguments, the policy (None = open-loop replay) and overlays."""
+
+    hand: str
+    object: str
+    demo: Any
+    config: Any = None
+    policy: Callable[[Any], Any] | None = None
+    human: dict[str, np.ndarray] | None = None  # side -> (T_h, 21, 3) human keypoints, demo frame rate
+    human_fps: float | None = None
+    human_object_pos0: np.ndarray | None = None  # the sequence's object position at its frame 0
+    label: str = ""
+    notes: list[str] = field(default_factory=list)
+
+
+def load_human_keypoints(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Human hand keypoints (side -> (T, 21, 3), MANO order, metres) of a processed ARCTIC sequence ``.npy``
+    and the sequence's object position at frame 0 (used to place the skeleton next to the demo's object)."""
+    from eadex.demo.arctic import read_processed
+
+    seq = read_processed(path)
+    joints = {s: np.asarray(seq.joints[s], dtype=np.float64) for s in ("left", "right")}
+    return joints, np.asarray(seq.obj_trans[0], dtype=np.float64)
+
+
+def demo_source(spec: str, obj: str | None = None, human: str | None = None) -> Source:
+    """``hold:HAND:OBJECT`` | ``builtin:HAND:OBJECT`` | a RetargetedDemo ``.npz`` -> a replay :class:`Source`."""
+    parts = spec.split(":")
+    if parts[0] in ("hold", "builtin") and len(parts) == 3:
+        kind, hand, o = parts
+        if kind == "hold":
+            from eadex.task import hold_demo
+
+            demo = hold_demo(hand)
+        else:
+            from eadex.env import load_default_demo
+
+            demo = load_default_demo(hand, o)
+        src = Source(hand=hand, object=obj or o, demo=demo, label=spec)
+    else:
+        from eadex.demo.retargeted import RetargetedDemo
+
+        path = Path(spec)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{spec!r} is not a run folder, a RetargetedDemo .npz, 'hold:HAND:OBJECT' or 'builtin:HAND:OBJECT'"
+            )
+        demo = RetargetedDemo.load(path)
+        o = obj or str(demo.meta.get("object") or "")
+        if not o:
+            raise ValueError(f"{path}: the demo does not name its object (meta['object']); pass --object")
+        src = Source(hand=demo.hand, object=str(o), demo=demo, label=path.name)
+    seq = human or src.demo.meta.get("sequence_path") or src.demo.meta.get("source_path")
+    if seq and Path(str(seq)).is_file():
+        src.human, src.human_object_pos0 = load_human_keypoints(str(seq))
+        src.human_fps = float(src.demo.meta.get("source_fps", src.demo.fps))
+    elif human:
+        raise FileNotFoundError(f"--human {human}: file not found")
+    elif src.demo.keypoints is None:
+        src.notes.append("no human keypoints (demo has no source sequence) and no reference keypoints to overlay")
+    return src
+
+
+def run_source(run_dir: str | Path, seed: int = 12345) -> Source:
+    """A policy-rollout :class:`Source` from a run folder (``config.json`` + ``checkpoints/latest.pt``)."""
+    from eadex.train import load_run_config
+
+    run_dir = Path(run_dir)
+    cfg = load_run_config(run_dir)
+    demo = None
+    if cfg.demo_path:
+        from eadex.demo.retargeted import RetargetedDemo
+
+        demo = RetargetedDemo.load(cfg.demo_path)
+    else:
+        from eadex.env import load_default_demo
+
+        demo = load_default_demo(cfg.hand, cfg.object)
+    ckpt = run_dir / "checkpoints" / "latest.pt"
+    if not ckpt.is_file():
+        raise FileNotFoundError(f"{ckpt} not found: {run_dir} has no checkpoint to roll out")
+    src = Source(hand=cfg.hand, object=cfg.object, demo=demo, config=cfg, label=f"policy {run_dir.name}")
+    src.policy = lambda env: _policy_for(env, cfg, ckpt)
+    return src
+
+
+def _policy_for(env: Any, cfg: Any, ckpt: Path) -> Callable[[Any], Any]:
+    from eadex.evaluate import load_policy
+    from eadex.vecenv import RslRlVecEnv
+
+    vec = RslRlVecEnv(env)
+    with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):  # rsl-rl prints its networks
+        actor = load_policy(vec, cfg.ppo.rsl_rl_cfg(), ckpt)
+    return lambda obs: actor(vec._wrap(obs))
+
+
+# ---------------------------------------------------------------------------- rollout + video
+@dataclass
+class RenderResult:
+    """What :func:`render` wrote and saw."""
+
+    video: Path | None
+    frames_dir: Path | None
+    snapshot: Path | None
+    frames: int
+    fps: float
+    final_angle_deg: float
+    success: bool | None
+    notes: list[str]
+
+
+def _overlays(env: Any, src: Source, step: int, colors: SceneColors) -> tuple[list[Any], list[Any]]:
+    spheres: list[Any] = []
+    capsules: list[Any] = []
+    f = int(min(env.frame[0], env.demo.num_frames - 1))
+    if env.demo.keypoints is not None:
+        spheres += [(p, 0.007, colors.reference) for p in env.demo.keypoints[f]]
+    if src.human:
+        t = f * env.spec.control_dt
+        # the skeleton is translated so the sequence's first object position lands on the demo's
+        off = env.demo.object_pos[0] - (src.human_object_pos0 if src.human_object_pos0 is not None else 0.0)
+        for kp in src.human.values():
+            k = int(min(round(t * float(src.human_fps or env.demo.fps)), len(kp) - 1))
+            pts = kp[k] + off
+            spheres += [(p, 0.006, colors.human_joint) for p in pts]
+            capsules += [(pts[j], pts[p], 0.0035, colors.human_bone) for j, p in enumerate(MANO_PARENTS) if p >= 0]
+    return spheres, capsules
+
+
+def _label(img: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+    try:
+        import cv2
+    except ImportError:
+        return img
+    out = np.ascontiguousarray(img)
+    for i, text in enumerate(lines):
+        cv2.putText(out, text, (8, 20 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+    return out
+
+
+def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> tuple[Path | None, Path | None]:
+    """MP4 (OpenCV ``mp4v``) written atomically; when no MP4 writer works, PNG frames in ``{stem}_frames/``.
+
+    Returns (video path or None, frames folder or None)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h, w = frames[0].shape[:2]
+    try:
+        import cv2
+
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".mp4", dir=path.parent)
+        os.close(fd)
+        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+        vw = cv2.VideoWriter(tmp, fourcc, float(fps), (w, h))
+        if vw.isOpened():
+            for fr in frames:
+                vw.write(cv2.cvtColor(fr, cv2.COLOR_RGB2BGR))
+            vw.release()
+            if os.path.getsize(tmp) > 0:
+                os.chmod(tmp, 0o644)
+                os.replace(tmp, path)
+                return path, None
+        vw.release()
+        os.unlink(tmp)
+    except ImportError:
+        pass
+    folder = path.with_name(path.stem + "_frames")
+    for i, fr in enumerate(frames):
+        save_png(fr, folder / f"{i:05d}.png")
+    return None, folder
+
+
+def save_png(img: np.ndarray, path: Path) -> Path:
+    """An RGB uint8 image as PNG, atomically (OpenCV, else matplotlib)."""
+    from eadex.io import atomic_write_bytes
+
+    try:
+        import cv2
+
+        ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        if not ok:
+            raise RuntimeError(f"PNG encoding failed for {path}")
+        return atomic_write_bytes(path, buf.tobytes())
+    except ImportError:
+        import io
+
+        import matplotlib.image
+
+        bio = io.BytesIO()
+        matplotlib.image.imsave(bio, img, format="png")
+        return atomic_write_bytes(path, bio.getvalue())
+
+
+def render(
+    source: str | Path | Source,
+    out: str | Path,
+    *,
+    obj: str | None = None,
+    human: str | None = None,
+    width: int = 640,
+    height: int = 480,
+    every: int = 2,
+    max_frames: int | None = None,
+    camera: Camera | None = None,
+    snapshot: str | Path | None = "auto",
+    colors: SceneColors | None = None,
+) -> RenderResult:
+    """Render one episode of ``source`` (run folder, demo ``.npz``, ``hold:H:O``, ``builtin:H:O``) to ``out`` (MP4).
+
+    One frame every ``every`` control steps (video at control rate / every fps), at most ``max_frames``.
+    ``snapshot="auto"`` also writes the middle frame as ``{out stem}.png`` (None: no snapshot)."""
+    import torch
+
+    from eadex.env import EaDexEnv
+
+    if isinstance(source, Source):
+        src = source
+    elif Path(source).is_dir():
+        src = run_source(source)
+    else:
+        src = demo_source(str(source), obj=obj, human=human)
+    colors = colors or SceneColors()
+    mode: Literal["train", "replay"] = "train" if src.policy is not None else "replay"
+    env = EaDexEnv(
+        backend="mujoco",
+        hand=src.hand,
+        object=src.object,
+        demo=src.demo,
+        num_envs=1,
+        seed=0,
+        config=src.config.task if src.config is not None else None,
+        mode=mode,
+    )
+    fr: FrameRenderer | None = None
+    try:
+        datas = getattr(env.sim, "_datas", None)
+        if not datas:
+            raise RuntimeError("the MuJoCo backend exposes no MjData (_datas); cannot render")
+        fr = FrameRenderer(colorize(env.sim.model, colors), width, height, camera)  # type: ignore[attr-defined]
+        act = src.policy(env) if src.policy is not None else None
+        obs = env.reset()
+        frames: list[np.ndarray] = []
+        angle, success = 0.0, None
+        steps = env.max_episode_steps
+        fps = 1.0 / (env.spec.control_dt * max(1, every))
+
+        def grab(step: int) -> None:
+            s, c = _overlays(env, src, step, colors)
+            img = fr.render(datas[0], s, c)  # type: ignore[union-attr]
+            a = math.degrees(float(datas[0].qpos[env.sim._b.hinge_qpos_adr]))  # type: ignore[attr-defined]
+            frames.append(
+                _label(img, [f"{src.label} [{mode}]", f"t {step * env.spec.control_dt:5.2f} s  lid {a:5.1f} deg"])
+            )
+
+        grab(0)
+        for k in range(1, steps + 1):
+            with torch.inference_mode():
+                a = act(obs) if act is not None else torch.zeros(1, env.action_dim)
+            obs, _, _, _, info = env.step(a)
+            angle = float(info["pre_reset"]["object_angle"][0])
+            if info["final"]:
+                success = bool(info["final"]["success"][0])
+                break
+            if k % max(1, every) == 0:
+                grab(k)
+            if max_frames is not None and len(frames) >= max_frames:
+                break
+    finally:
+        env.close()
+        if fr is not None:
+            fr.close()
+    video, folder = write_video(frames, Path(out), fps)
+    snap = None
+    if snapshot is not None:
+        snap = Path(out).with_suffix(".png") if snapshot == "auto" else Path(snapshot)
+        save_png(frames[len(frames) // 2], snap)
+    notes = list(src.notes)
+    if video is None:
+        notes.append(f"no MP4 writer available (OpenCV); wrote PNG frames to {folder}")
+    return RenderResult(video, folder, snap, len(frames), fps, math.degrees(angle), success, notes)
+
+
+__all__ = [
+    "Camera",
+    "FrameRenderer",
+    "RenderResult",
+    "SceneColors",
+    "colorize",
+    "demo_source",
+    "render",
+    "run_source",
+    "write_video",
+]

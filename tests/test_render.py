@@ -1,0 +1,128 @@
+"""``eadex render``: a hold-demo replay rendered headless to MP4 shows both hands and the object."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+_PROBE = """
+import os
+os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>")
+r = mujoco.Renderer(m, 32, 32)
+d = mujoco.MjData(m)
+mujoco.mj_forward(m, d)
+r.update_scene(d)
+r.render()
+"""
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    return env
+
+
+@pytest.fixture(scope="module")
+def gl_ok() -> None:
+    p = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=60, env=_env())
+    if p.returncode != 0:
+        tail = (p.stderr.strip().splitlines() or ["?"])[-1]
+        pytest.skip(f"no OpenGL backend for MuJoCo offscreen rendering (MUJOCO_GL={_env()['MUJOCO_GL']}): {tail}")
+
+
+def _colour_fractions(rgb: np.ndarray) -> dict[str, float]:
+    """Fraction of strongly coloured pixels per hue class (OpenCV hue 0-180)."""
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV)
+    h, s, v = hsv[..., 0].astype(int), hsv[..., 1].astype(int), hsv[..., 2].astype(int)
+    lit = v > 60
+    classes = {  # render.SceneColors: right hand green, left hand blue, object bottom orange, lid yellow
+        "left_hand_blue": (105, 130, 120),
+        "right_hand_green": (45, 80, 120),
+        "object_orange": (8, 20, 210),  # saturation > 210 separates it from the brown platform
+        "object_lid_yellow": (21, 34, 120),
+    }
+    return {k: float(((h >= lo) & (h <= hi) & (s > smin) & lit).mean()) for k, (lo, hi, smin) in classes.items()}
+
+
+def test_colorize_assigns_part_colours() -> None:
+    from eadex.backends import make
+    from eadex.render import SceneColors, colorize
+    from eadex.scene import make_scene
+
+    b = make("mujoco", make_scene("allegro", "box"), 1)
+    try:
+        m = colorize(b.model)  # type: ignore[attr-defined]
+    finally:
+        b.close()
+    c = SceneColors()
+    seen = set()
+    for g in range(m.ngeom):
+        body = m.body(int(m.geom_bodyid[g])).name
+        if body.startswith("left/"):
+            assert np.allclose(m.geom_rgba[g], c.left_hand)
+            seen.add("left")
+        elif body == "object/top":
+            assert np.allclose(m.geom_rgba[g], c.object_top)
+            seen.add("top")
+    assert seen == {"left", "top"}
+
+
+def test_demo_source_errors() -> None:
+    from eadex.render import demo_source
+
+    with pytest.raises(FileNotFoundError, match="hold:HAND:OBJECT"):
+        demo_source("no/such/demo.npz")
+
+
+def test_render_hold_replay_to_mp4(tmp_path: Path, gl_ok: None) -> None:
+    out = tmp_path / "hold.mp4"
+    cmd = [
+        sys.executable,
+        "-m",
+        "eadex",
+        "render",
+        "hold:allegro:box",
+        "-o",
+        str(out),
+        "--max-frames",
+        "5",
+        "--every",
+        "3",
+        "--width",
+        "320",
+        "--height",
+        "240",
+    ]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
+    assert p.returncode == 0, p.stderr[-2000:]
+    frames: list[np.ndarray] = []
+    if out.is_file():
+        cap = cv2.VideoCapture(str(out))
+        while True:
+            ok, bgr = cap.read()
+            if not ok:
+                break
+            frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+        assert len(frames) == 5
+    else:  # no MP4 codec in this OpenCV build: PNG frames instead
+        folder = tmp_path / "hold_frames"
+        assert folder.is_dir(), p.stdout
+        frames = [cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in sorted(folder.glob("*.png"))]
+        assert len(frames) == 5
+    snap = tmp_path / "hold.png"
+    assert snap.is_file()
+    frame = frames[len(frames) // 2]
+    assert frame.shape == (240, 320, 3)
+    assert frame.std() > 10, "frame is (nearly) uniform"
+    fr = _colour_fractions(frame)
+    for name, frac in fr.items():
+        assert frac > 0.003, f"{name} covers only {frac:.4f} of the frame: {fr}"
