@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import IO, Any
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], None], binary: bool = True) -> Path:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool = True) -> Path:
     """Call ``write(f)`` on a temp file in the target's folder, fsync, then rename over ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -139,7 +139,8 @@ class RetargetedDemo:
             "meta": self.meta,
         }
         buf = io.BytesIO()
-        np.savez_compressed(buf, header=np.array(json.dumps(header)), **arrays)
+        arrays["header"] = np.array(json.dumps(header))
+        np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
         return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
