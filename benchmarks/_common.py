@@ -30,12 +30,14 @@ REPO = Path(__file__).resolve().parent.parent
 
 # ---------------------------------------------------------------------------- demos / backends
 def builtin_demos_available() -> bool:
-    """Whether ``eadex.demo.builtin`` (the built-in demonstrations) imports."""
+    """Whether ``eadex.demo.builtin`` imports and its packaged human sequences are present."""
     try:
-        import eadex.demo.builtin  # type: ignore[import-not-found]  # noqa: F401
-    except ImportError:
+        from eadex.demo import builtin  # type: ignore[attr-defined]
+        from eadex.demo.arctic import raw_paths
+
+        return all(raw_paths(builtin.DATA_DIR, builtin.sequence_name(o))["mano"].is_file() for o in builtin.OBJECTS)
+    except (ImportError, AttributeError, KeyError):
         return False
-    return True
 
 
 def default_demo_kind() -> str:

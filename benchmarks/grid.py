@@ -106,15 +106,17 @@ def annealing_for(spec: RunSpec, rewards: Any) -> Any:
 
 
 def arctic_builder() -> tuple[Callable[[Any, str], Any] | None, str]:
-    """(``retarget(sequence, hand) -> RetargetedDemo``, "") or (None, why it is unavailable)."""
+    """(``retarget(ProcessedSequence, hand) -> RetargetedDemo``, "") or (None, why it is unavailable)."""
     try:
-        from eadex.demo import retarget
+        from eadex.demo.retarget import human_from_processed, retarget_demo
     except ImportError as e:
-        return None, f"eadex.demo.retarget does not import ({e})"
-    fn = getattr(retarget, "retarget_sequence", None)
-    if fn is None:
-        return None, "eadex.demo.retarget has no retarget_sequence(ProcessedSequence, hand) -> RetargetedDemo yet"
-    return fn, ""
+        return None, f"the retargeting module does not provide human_from_processed/retarget_demo ({e})"
+
+    def build(seq: Any, hand: str) -> Any:
+        demo, _ = retarget_demo(human_from_processed(seq), hand)
+        return demo
+
+    return build, ""
 
 
 def arctic_sequence_path(seq: str) -> Path:
@@ -147,8 +149,8 @@ def demo_path_for(spec: RunSpec, out: Path) -> Path | None:
             from eadex.demo.arctic import read_processed
 
             demo = fn(read_processed(arctic_sequence_path(seq)), spec.hand)
-            if demo.meta.get("source") != "arctic":
-                demo = replace(demo, meta={**demo.meta, "source": "arctic"})
+            if demo.meta.get("source") != "arctic":  # evaluate_run computes ADD-AUC for source == "arctic"
+                demo = replace(demo, meta={**demo.meta, "source": "arctic", "source_detail": demo.meta.get("source")})
             demo.save(path)
         return path
     p = Path(spec.demo)
@@ -332,21 +334,23 @@ def dispatch(specs: list[RunSpec], out: Path, workers: int, address: str | None)
 
 
 # ---------------------------------------------------------------------------- summary
-def _metric(res: dict[str, Any], name: str) -> float:
-    ev = res.get("eval") or {}
+def _metric(res: dict[str, Any], name: str, section: str = "eval") -> float:
+    ev = res.get(section) or {}
     v = ev.get(name)
     return math.nan if v is None else float(v)
 
 
-def aggregate(results: list[dict[str, Any]], metric: str) -> dict[tuple[str, str, str], dict[str, Any]]:
-    """(hand, object, mode) -> mean/std of ``metric`` over ok runs, run counts."""
+def aggregate(
+    results: list[dict[str, Any]], metric: str, section: str = "eval"
+) -> dict[tuple[str, str, str], dict[str, Any]]:
+    """(hand, object, mode) -> mean/std of ``result[section][metric]`` over ok runs, run counts."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in results:
         s = r["spec"]
         groups.setdefault((s["hand"], s["object"], s["mode"]), []).append(r)
     out = {}
     for k, rs in groups.items():
-        vals = [_metric(r, metric) for r in rs if r.get("status") == "ok"]
+        vals = [_metric(r, metric, section) for r in rs if r.get("status") == "ok"]
         out[k] = {"mean": C.nanmean(vals), "std": C.nanstd(vals), "n_ok": len(vals), "n": len(rs)}
     return out
 
@@ -475,6 +479,8 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
     md.append(C.info_block(C.machine_info()) + "\n")
     if low:
         agg = aggregate(low, "success_rate")
+        ang = aggregate(low, "final_angle_mean_deg")
+        wimi = aggregate(low, "w_imi", section="train")
         heat = plot_heatmap(
             agg,
             hands,
@@ -511,13 +517,25 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
                     "anneal": _pm(a),
                     "fixed": _pm(f),
                     "runs": f"{a.get('n_ok', 0) + f.get('n_ok', 0)}/{a.get('n', 0) + f.get('n', 0)}",
+                    "angle_a": ang.get((h, o, "anneal"), {}).get("mean"),
+                    "angle_f": ang.get((h, o, "fixed"), {}).get("mean"),
+                    "w_imi_a": wimi.get((h, o, "anneal"), {}).get("mean"),
                 }
             )
         md.append(
             C.markdown_table(
                 rows,
-                ["hand", "object", "anneal", "fixed", "runs"],
-                ["hand", "object", "success % (annealing)", "success % (fixed)", "ok runs"],
+                ["hand", "object", "anneal", "fixed", "angle_a", "angle_f", "w_imi_a", "runs"],
+                [
+                    "hand",
+                    "object",
+                    "success % (annealing)",
+                    "success % (fixed)",
+                    "final lid angle ° (annealing)",
+                    "final lid angle ° (fixed)",
+                    "final w_imi (annealing)",
+                    "ok runs",
+                ],
             )
         )
         md += [
@@ -642,7 +660,7 @@ def main(argv: list[str] | None = None) -> int:
     """Plan, skip finished runs, dispatch the rest through Ray, summarise."""
     args = build_parser().parse_args(argv)
     if args.quick:
-        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 40, 16, 16
+        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 60, 16, 16
         args.arctic_seeds = [0]
     args.demo = args.demo or C.default_demo_kind()
     out: Path = args.out

@@ -205,14 +205,32 @@ class Source:
     notes: list[str] = field(default_factory=list)
 
 
-def load_human_keypoints(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Human hand keypoints (side -> (T, 21, 3), MANO order, metres) of a processed ARCTIC sequence ``.npy``
-    and the sequence's object position at frame 0 (used to place the skeleton next to the demo's object)."""
+def load_human_keypoints(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
+    """Human hand keypoints (side -> (T, 21, 3), MANO order, metres) of a processed ARCTIC sequence ``.npy``,
+    the sequence's object position at frame 0 (to place the skeleton next to the demo's object) and its fps."""
     from eadex.demo.arctic import read_processed
 
     seq = read_processed(path)
     joints = {s: np.asarray(seq.joints[s], dtype=np.float64) for s in ("left", "right")}
-    return joints, np.asarray(seq.obj_trans[0], dtype=np.float64)
+    try:
+        from eadex.demo.retarget import ARCTIC_FPS  # type: ignore[attr-defined]
+
+        fps = float(ARCTIC_FPS)
+    except ImportError:
+        fps = 30.0
+    return joints, np.asarray(seq.obj_trans[0], dtype=np.float64), fps
+
+
+def builtin_human_keypoints(obj: str) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
+    """The human keypoints behind built-in demo ``obj`` (its packaged sequence), like :func:`load_human_keypoints`."""
+    from eadex import objects
+    from eadex.demo import builtin  # type: ignore[attr-defined]
+    from eadex.demo.arctic import read_raw
+    from eadex.demo.retarget import human_from_sequence
+
+    human = human_from_sequence(read_raw(builtin.DATA_DIR, builtin.sequence_name(obj)), objects.get(obj))
+    kps = {s: np.asarray(v, dtype=np.float64) for s, v in human.keypoints.items()}
+    return kps, np.asarray(human.object_pos[0], dtype=np.float64), float(human.fps)
 
 
 def demo_source(spec: str, obj: str | None = None, human: str | None = None) -> Source:
@@ -238,18 +256,23 @@ def demo_source(spec: str, obj: str | None = None, human: str | None = None) -> 
                 f"{spec!r} is not a run folder, a RetargetedDemo .npz, 'hold:HAND:OBJECT' or 'builtin:HAND:OBJECT'"
             )
         demo = RetargetedDemo.load(path)
-        o = obj or str(demo.meta.get("object") or "")
+        b = demo.meta.get("builtin")
+        built: dict[str, Any] = b if isinstance(b, dict) else {}
+        o = obj or str(demo.meta.get("object") or built.get("object") or demo.meta.get("arctic_object") or "")
         if not o:
             raise ValueError(f"{path}: the demo does not name its object (meta['object']); pass --object")
         src = Source(hand=demo.hand, object=str(o), demo=demo, label=path.name)
-    seq = human or src.demo.meta.get("sequence_path") or src.demo.meta.get("source_path")
-    if seq and Path(str(seq)).is_file():
-        src.human, src.human_object_pos0 = load_human_keypoints(str(seq))
-        src.human_fps = float(src.demo.meta.get("source_fps", src.demo.fps))
-    elif human:
-        raise FileNotFoundError(f"--human {human}: file not found")
+    if human:
+        if not Path(human).is_file():
+            raise FileNotFoundError(f"--human {human}: file not found")
+        src.human, src.human_object_pos0, src.human_fps = load_human_keypoints(human)
+    elif parts[0] == "builtin":
+        try:
+            src.human, src.human_object_pos0, src.human_fps = builtin_human_keypoints(src.object)
+        except Exception as e:  # the overlay is optional; say why it is missing
+            src.notes.append(f"no human skeleton overlay: {type(e).__name__}: {e}")
     elif src.demo.keypoints is None:
-        src.notes.append("no human keypoints (demo has no source sequence) and no reference keypoints to overlay")
+        src.notes.append("no human keypoints (pass --human SEQ.npy) and no reference keypoints to overlay")
     return src
 
 

@@ -102,9 +102,10 @@ class SceneSpec:
 
 
 def default_wrist_pose(side: str) -> tuple[float, ...]:
-    """A neutral wrist (x, y, z, roll, pitch, yaw) above and beside the platform, palm down."""
-    y = 0.15 if side == "left" else -0.15
-    return (0.0, y, 0.25, 0.0, 0.0, 0.0)
+    """A neutral wrist (x, y, z, roll, pitch, yaw) behind, beside and above the platform, palm
+    down, fingers toward +x: clear of the objects and of the other hand (thumbs face each other)."""
+    y = 0.25 if side == "left" else -0.25
+    return (-0.2, y, 0.3, 0.0, 0.0, 0.0)
 
 
 def make_scene(

@@ -11,11 +11,20 @@ fi
 VPY=.venv/bin/python
 $VPY -m pip install -q --upgrade pip
 $VPY -m pip install -q "torch==2.13.0"
-# pyrealsense2 needs libusb at import time (Debian: libusb-1.0-0). Best effort: capture is optional.
-if ! ldconfig -p 2>/dev/null | grep -q libusb-1.0; then
+# System libraries (Debian), best effort: libusb for pyrealsense2 (RealSense capture), Mesa for
+# MuJoCo's software offscreen rendering (`eadex render`, MUJOCO_GL=osmesa or egl).
+APT_PKGS="libusb-1.0-0 libosmesa6 libgl1-mesa-dri libegl1"
+missing=""
+for pkg in $APT_PKGS; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || missing="$missing $pkg"
+done
+if [ -n "$missing" ]; then
   if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = "0" ]; then
-    (apt-get update -qq && apt-get install -y -qq libusb-1.0-0) >/dev/null 2>&1 || echo "setup: could not install libusb-1.0-0 (only RealSense capture needs it)"
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing) >/dev/null 2>&1 \
+      || echo "setup: could not install$missing (only capture and rendering need them)"
+  else
+    echo "setup: missing system packages:$missing (install them for RealSense capture / rendering)"
   fi
 fi
-$VPY -m pip install -q -e ".[dev,capture]"
+$VPY -m pip install -q -e ".[dev,capture,sweep]"
 echo "setup: done ($($VPY -c 'import torch, mujoco; print("torch", torch.__version__, "mujoco", mujoco.__version__)'))"

@@ -17,7 +17,7 @@ from contract_tolerances import TOLERANCES
 from eadex.backends import backend_class
 from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
 from eadex.math3d import transform_points
-from eadex.scene import SceneSpec, make_scene
+from eadex.scene import SceneSpec, default_wrist_pose, make_scene
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
 HANDS = ("allegro", "inspire", "xhand")
@@ -159,8 +159,8 @@ def test_initial_state_matches_spec(make: Maker) -> None:
     np.testing.assert_allclose(s.object_pos, np.tile(b.spec.initial_object_pos, (2, 1)), atol=1e-6)
     np.testing.assert_allclose(s.object_quat, np.tile(b.spec.object_quat, (2, 1)), atol=1e-6)
     np.testing.assert_allclose(s.object_angle, b.spec.object_angle, atol=1e-6)
-    np.testing.assert_allclose(joint(b, s, "right/wrist_y"), -0.15, atol=1e-6)
-    np.testing.assert_allclose(joint(b, s, "left/wrist_z"), 0.25, atol=1e-6)
+    np.testing.assert_allclose(joint(b, s, "right/wrist_y"), default_wrist_pose("right")[1], atol=1e-6)
+    np.testing.assert_allclose(joint(b, s, "left/wrist_z"), default_wrist_pose("left")[2], atol=1e-6)
     for f in ("hand_qvel", "object_linvel", "object_angvel", "object_angle_vel"):
         assert np.all(getattr(s, f) == 0.0), f
 

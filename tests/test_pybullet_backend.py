@@ -140,9 +140,16 @@ def obj_cfg(d: Path) -> ObjectConfig:
     )  # fmt: skip
 
 
-def make(d: Path, num_envs: int = 1, sides: tuple[str, ...] = ("right",), urdf: str = "hand.urdf", **kw: object) -> PybulletBackend:
+def make(
+    d: Path,
+    num_envs: int = 1,
+    sides: tuple[str, ...] = ("right",),
+    urdf: str = "hand.urdf",
+    aware: bool = False,
+    **kw: object,
+) -> PybulletBackend:
     spec = SceneSpec(hands=tuple(hand_cfg(d, s, urdf) for s in sides), object=obj_cfg(d), **kw)  # type: ignore[arg-type]
-    return PybulletBackend(spec, num_envs)
+    return PybulletBackend(spec, num_envs, contact_aware_pd=aware)
 
 
 def qidx(b: PybulletBackend, name: str) -> int:
@@ -169,10 +176,16 @@ AWAY = (0.6, 0.6, 0.0)  # object parked on the ground, clear of hand and platfor
 
 # ------------------------------------------------------------------------------------ PD gains
 def test_pd_static_gains_against_contact(assets: Path) -> None:
-    """Thumb pressed on the platform: at rest, kp·(q* − q) balances the measured contact load,
-    for the thumb (N·m/rad, torque of the contact forces about its axis) and wrist_z (N/m)."""
+    """Contact-aware PD: thumb pressed on the platform; at rest kp·(q* − q) balances the measured
+    contact load, for the thumb (N·m/rad, torque of the contact forces about its axis) and wrist_z (N/m)."""
     # frictionless platform: the (reported) normal forces are the whole contact load
-    b = make(assets, object_pos=AWAY, platform=PlatformSpec(friction=0.0), hand_qpos=((0.0, -0.02, 0.13, 0, 0, 0, 0.0, 0.0),))
+    b = make(
+        assets,
+        aware=True,
+        object_pos=AWAY,
+        platform=PlatformSpec(friction=0.0),
+        hand_qpos=((0.0, -0.02, 0.13, 0, 0, 0, 0.0, 0.0),),
+    )
     t = targets_of(b, {"right/thumb_j1": -0.6})
     b.set_joint_targets(t)
     hold(b, 240)
@@ -313,8 +326,8 @@ def test_base_com_offset_state_round_trip_and_velocity(assets: Path) -> None:
 # ------------------------------------------------------------------------------------ contacts
 def test_contact_sign_fingertip_on_lid(assets: Path) -> None:
     """Index fingertip pressed down on the lid: upward force on the fingertip row, downward on the lid."""
-    # palm level at z = 0.22; index bent down by 1.2 rad puts its tip over the lid centre
-    b = make(assets, hand_qpos=((-0.05, 0.0, 0.22, 0, 0, 0, 1.2, 0.0),))
+    # palm level at z = 0.244; index bent down by 0.7 rad puts its tip ~1 cm over the lid centre
+    b = make(assets, hand_qpos=((-0.0756, 0.0, 0.244, 0, 0, 0, 0.7, 0.0),))
     s0 = b.get_state()
     tip = b.link_poses(["right/index_tip"])[0][0, 0]
     lid_top = b.spec.initial_object_pos[2] + 0.061 + 0.01
@@ -372,7 +385,7 @@ def _drive(b: PybulletBackend, steps: int, seed: int) -> list[np.ndarray]:
 
 def test_set_state_makes_trajectory_depend_on_state_only(assets: Path) -> None:
     """Restoring a state mid-contact twice, or into a fresh backend, gives bit-identical continuations."""
-    hq = ((-0.05, 0.0, 0.2, 0, 0, 0, 1.2, 0.0),)
+    hq = ((-0.0756, 0.0, 0.234, 0, 0, 0, 0.7, 0.0),)  # index fingertip resting on the lid
     b = make(assets, num_envs=2, hand_qpos=hq)
     _drive(b, 30, 0)
     s = b.get_state()

@@ -2,24 +2,39 @@
 
 Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
 
-* One DIRECT client per env (not several envs offset in one client): Bullet's iterative solver
-  stops on a residual summed over the whole world and float rounding depends on the offset, so
-  envs sharing a client would not be independent nor bit-identical; the step cost is dominated by
-  per-env Python calls either way (numbers in ``tests/test_pybullet_backend.py``'s report).
+* One DIRECT client per env, not several envs offset in one client. Measured (4 bimanual
+  Allegro envs, ``stepSimulation`` only, CPU time, loaded 2-core machine): one shared client was
+  0.98–1.3× as fast as four clients, noisy, while the per-env Python PD work is the same either
+  way; but a shared client couples the envs (Bullet solves all islands together with one
+  residual; perturbing env 0 moved env 1's object by 0.9 mm within 100 steps), a NaN in one env
+  poisons all, and a diverged env could not be rebuilt alone. Envs stay independent here.
 * Hands: ``loadURDF(useFixedBase=True)`` at the world origin with ``URDF_USE_SELF_COLLISION |
   ..._EXCLUDE_PARENT`` (parent/child pairs filtered as in MuJoCo) and ``URDF_USE_INERTIA_FROM_FILE``;
   then ``setCollisionFilterPair`` switches off same-group and finger-vs-palm pairs (every pair of a
   hand without ``spec.hand_self_collision``). Object: free base, inertia from file, no self collision.
 * PD in physical units (N·m/rad, N/m): every default motor is disabled (``VELOCITY_CONTROL``,
-  force 0, hand, mimic and hinge joints) and each physics step applies ``TORQUE_CONTROL`` torques of
-  a *stable PD* (Tan et al. 2011): ``τ = kp (q* − q − dt q̇) + kv (q̇* − q̇ − dt q̈)`` with ``q̈`` from
-  the joint-space dynamics ``(M + dt (kv + d)) q̈ = …`` (``calculateMassMatrix`` /
-  ``calculateInverseDynamics``), clipped to the force limit. Its static gain is exactly ``kp`` and
-  ``kv`` acts implicitly, like MuJoCo's ``implicitfast`` position actuators; explicit
-  ``kp e − kv q̇`` torques are unstable here (kv·dt/I ≈ 10³ on 5 g phalanges at 1/120 s).
-  URDF joint damping ``d`` of the hand joints is moved into the same implicit solve.
-* Mimic joints (PyBullet ignores ``<mimic>``): a PD with the finger gains towards
-  ``mult · q_src + offset`` (target velocity ``mult · q̇_src``), using the *current* source state.
+  force 0, on hand, mimic and hinge joints) and each physics step applies ``TORQUE_CONTROL``
+  torques of a *stable PD* (Tan et al. 2011): ``τ = kp (q* − q − dt q̇) − kv (q̇ + dt q̈)``, clipped
+  to the force limit, with ``q̈`` predicted from the hand's joint-space dynamics
+  ``(M + dt·kv) q̈ = kp (q* − q − dt q̇) − kv q̇ + τ_gc − bias`` (``calculateMassMatrix`` /
+  ``calculateInverseDynamics``). ``kv`` thus acts implicitly, as in MuJoCo's ``implicitfast``
+  position actuators; explicit ``kp e − kv q̇`` torques are unstable here (kv·dt/M_jj reaches
+  10²–10³ on the finger joints at 1/120 s). Free-space step responses match MuJoCo's (same
+  10–90 % rise times). Static gain is exactly ``kp`` against every load in the prediction
+  (gravity, the hand's own dynamics). LIMITATION: a load the prediction does not know (a contact)
+  meets a joint stiffness reduced to about ``kp·M_jj/(M_jj + dt·kv)`` (~0.1–5 % on finger joints,
+  ~80 % on the wrist translations); no torque law without contact knowledge can do better and
+  stay stable, and Bullet's motors are rigid constraints whose fight with a contact PGS does not
+  resolve (measured). ``contact_aware_pd=True`` adds the last step's contacts (stick/slide/off
+  active set, the object's rigid-body dynamics and its support contacts) to the prediction: exact
+  static gains in contact (tested), but ~10× slower and it diverged in jammed multi-finger grasps
+  (inspire: 23 of 400 steps), so it is off by default.
+  URDF joint damping ``d`` of the hand joints is moved into the same implicit solve. PD targets are
+  clipped to the joint limits, so the implicit PD stops a joint at its limit instead of driving it
+  through Bullet's limit constraint (which only acts once the limit is passed).
+* Mimic joints (PyBullet ignores ``<mimic>``): an equality ``q_m = mult·q_src + offset`` on the
+  predicted end-of-step positions, solved with the PD prediction (KKT); its multiplier is applied
+  as a torque on both joints (clipped to the finger force limit), like MuJoCo's joint equality.
 * Gravity compensation: ``spec.gravity_compensation · G(q)`` joint torques, ``G`` from
   ``calculateInverseDynamics(q, 0, 0)`` (the same as MuJoCo's per-body ``gravcomp`` forces at the
   COMs mapped through the Jacobians), not clipped.
@@ -151,7 +166,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
 class PybulletBackend:
     """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring)."""
 
-    def __init__(self, spec: SceneSpec, num_envs: int = 1, contact_aware_pd: bool = True) -> None:
+    def __init__(self, spec: SceneSpec, num_envs: int = 1, contact_aware_pd: bool = False) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.spec = spec

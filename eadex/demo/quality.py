@@ -149,3 +149,14 @@ def penetration(demo: RetargetedDemo, obj: ObjectConfig, depth: float = PENETRAT
         return frames, deepest * 1000.0
     finally:
         sim.close()
+
+
+def build_report(name: str, hand: str, results: dict[str, Any], fps: float) -> QualityReport:
+    """A :class:`QualityReport` (no penetration check) from :func:`eadex.demo.retarget.retarget_demo` results."""
+    from eadex.demo.retarget import hand_model
+
+    sides = {}
+    for side, res in results.items():
+        m = hand_model(hand, side)
+        sides[side] = side_quality(res.qpos, m.kin.lower, m.kin.upper, res.tip_error, fps, res.seconds, m.scale)
+    return QualityReport(name=name, hand=hand, sides=sides)

@@ -1,0 +1,161 @@
+"""Built-in demonstrations for box, waffleiron and mixer, built from small packaged human sequences.
+
+The human sequences in ``eadex/demo/data/`` (ARCTIC raw layout, skeleton-hand parameters) were made
+by the scripted operator (:mod:`eadex.demo.operator`) following a predefined lid trajectory, then
+passed through the capture-noise model (:mod:`eadex.demo.noise`); ``python -m eadex.demo.builtin
+--regenerate`` (or ``eadex demos build --regenerate-data``) rewrites them. :func:`load` runs the
+same pipeline as real data — smoothing, contacts, retargeting, quality report — and caches the
+result in ``cache_dir()/"demos"``, keyed by a hash of the inputs (sequence files, object asset,
+hand URDF) and of this pipeline's code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from eadex.demo.arctic import raw_paths, read_raw, write_raw
+from eadex.demo.retargeted import RetargetedDemo
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+OBJECTS: tuple[str, ...] = ("box", "mixer", "waffleiron")
+HANDS: tuple[str, ...] = ("allegro", "inspire", "xhand")
+#: bump when the build changes in a way the hashed sources do not show
+BUILD_VERSION = 1
+_CODE_MODULES = ("kinematics", "contacts", "retarget", "quality", "smooth", "skeleton", "arctic", "builtin")
+
+
+def sequence_name(obj: str) -> str:
+    """Name of the packaged human sequence of object ``obj``."""
+    return f"builtin_{obj}"
+
+
+def _check(hand: str, obj: str) -> None:
+    if obj not in OBJECTS:
+        raise KeyError(f"no built-in demo for object {obj!r}; known: {list(OBJECTS)}")
+    from eadex import hands
+
+    if hand not in hands.names():
+        raise KeyError(f"unknown hand {hand!r}; known hands: {list(hands.names())}")
+
+
+def generate_data(objects_: Sequence[str] = OBJECTS, folder: Path = DATA_DIR, seed: int = 0) -> list[Path]:
+    """(Re)write the packaged human sequences: scripted operator + capture noise, ARCTIC raw layout."""
+    from eadex import objects
+    from eadex.demo.noise import CaptureNoise, apply_capture_noise
+    from eadex.demo.operator import scripted_sequence
+
+    out = []
+    for i, name in enumerate(objects_):
+        seq = apply_capture_noise(scripted_sequence(objects.get(name), name=sequence_name(name)),
+                                  CaptureNoise(seed=seed + i))
+        out.append(write_raw(seq, folder)["mano"])
+    return out
+
+
+def cache_key(hand: str, obj: str) -> str:
+    """Hash of everything the (hand, obj) demo is built from."""
+    from eadex import hands, objects
+
+    h = hashlib.sha256(f"v{BUILD_VERSION}/{hand}/{obj}".encode())
+    paths = [p for k, p in raw_paths(DATA_DIR, sequence_name(obj)).items() if k != "misc"]
+    o = objects.get(obj)
+    paths += [o.urdf, *o.part_meshes, o.urdf.parent / "meta.json"]
+    paths += [hands.get(hand, s).urdf for s in ("left", "right")]  # type: ignore[arg-type]
+    here = Path(__file__).resolve().parent
+    paths += [here / f"{m}.py" for m in _CODE_MODULES]
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes() if p.is_file() else b"<missing>")
+    return h.hexdigest()[:16]
+
+
+def cache_path(hand: str, obj: str) -> Path:
+    """Where the built (hand, obj) demo is cached."""
+    from eadex.paths import cache_dir
+
+    return cache_dir() / "demos" / f"{hand}_{obj}_{cache_key(hand, obj)}.npz"
+
+
+def build(hand: str, obj: str, check_penetration: bool = True) -> RetargetedDemo:
+    """Build the (hand, obj) demo from the packaged sequence (no cache)."""
+    from eadex import objects
+    from eadex.demo.quality import build_report, penetration
+    from eadex.demo.retarget import human_from_sequence, retarget_demo
+
+    _check(hand, obj)
+    name = sequence_name(obj)
+    if not raw_paths(DATA_DIR, name)["mano"].is_file():
+        raise FileNotFoundError(
+            f"packaged sequence {name} missing in {DATA_DIR}; run `eadex demos build --regenerate-data`"
+        )
+    seq = read_raw(DATA_DIR, name)
+    ocfg = objects.get(obj)
+    human = human_from_sequence(seq, ocfg)
+    demo, results = retarget_demo(human, hand)
+    report = build_report(name, hand, results, demo.fps)
+    if check_penetration:
+        try:
+            frames, deepest = penetration(demo, ocfg)
+            report = replace(report, penetration_frames=frames, penetration_max_mm=deepest, penetration_object=obj)
+        except ImportError as e:  # MuJoCo missing: report without the check
+            report = replace(report, notes=(f"penetration not checked: {e}",))
+    meta = {**demo.meta, "quality": report.to_dict(), "builtin": {"object": obj, "version": BUILD_VERSION},
+            "operator": dict(seq.meta).get("operator", {})}
+    return replace(demo, meta=meta)
+
+
+def load(hand: str, obj: str, rebuild: bool = False) -> RetargetedDemo:
+    """The built-in demonstration of ``obj`` retargeted to ``hand`` (built and cached on first use)."""
+    _check(hand, obj)
+    path = cache_path(hand, obj)
+    if path.is_file() and not rebuild:
+        try:
+            return RetargetedDemo.load(path)
+        except ValueError:
+            pass  # unreadable cache entry: rebuild
+    demo = build(hand, obj)
+    demo.save(path)
+    return demo
+
+
+def replay_final_angle(demo: RetargetedDemo, obj: str, backend: str = "mujoco") -> tuple[float, float]:
+    """(final, max) lid angle (rad) when the reference is replayed open-loop with a free object."""
+    from eadex.env import EaDexEnv
+
+    env = EaDexEnv(backend=backend, hand=demo.hand, object=obj, demo=demo, mode="replay")
+    try:
+        env.reset()
+        a = np.zeros((1, env.action_dim))
+        final, peak = 0.0, 0.0
+        for _ in range(env.max_episode_steps):
+            _, _, _, _, info = env.step(a)
+            if info["final"]:
+                final = float(info["final"]["final_angle"][0])
+                break
+            final = float(env.sim.get_state().object_angle[0])
+            peak = max(peak, final)
+        return final, max(peak, final)
+    finally:
+        env.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m eadex.demo.builtin [--regenerate]``: rewrite the packaged sequences."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--regenerate", action="store_true", help="rewrite eadex/demo/data/*")
+    args = ap.parse_args(argv)
+    if args.regenerate:
+        for p in generate_data():
+            print(f"wrote {p} ({p.stat().st_size / 1024:.0f} kB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
