@@ -409,7 +409,8 @@ def plot_bars(
         stds = [100 * agg.get((h, o, mode), {}).get("std", math.nan) for h, o in tasks]
         means.append(C.nanmean(means))
         stds.append(math.nan)
-        ax.bar(x + (k - 0.5) * 0.38, np.nan_to_num(means), 0.38, yerr=np.nan_to_num(stds), label=name, capsize=2)
+        bars = ax.bar(x + (k - 0.5) * 0.38, np.nan_to_num(means), 0.38, yerr=np.nan_to_num(stds), label=name, capsize=2)
+        ax.bar_label(bars, labels=["–" if not math.isfinite(m) else f"{m:.0f}" for m in means], fontsize=7)
     ax.set_xticks(x, labels, fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_ylim(0, 105)

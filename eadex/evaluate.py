@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,8 @@ def load_policy(vec: RslRlVecEnv, ppo_cfg: dict[str, Any], checkpoint: Path) -> 
     if not checkpoint.is_file():
         raise FileNotFoundError(f"checkpoint {checkpoint} does not exist")
     state = torch.load(checkpoint, weights_only=False, map_location="cpu")
-    alg = PPO.construct_algorithm(vec.get_observations(), vec, ppo_cfg, "cpu")
+    with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures
+        alg = PPO.construct_algorithm(vec.get_observations(), vec, ppo_cfg, "cpu")
     alg.load(state["alg"], {"actor": True}, strict=True)
     actor = alg.get_policy()
     actor.eval()

@@ -10,6 +10,7 @@ run exactly where its last checkpoint left it.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -196,7 +197,8 @@ class Trainer:
         )
         self.vec = RslRlVecEnv(self.env)
         self.train_cfg = cfg.ppo.rsl_rl_cfg()
-        self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
+        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures
+            self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
         self.annealer = DemoAnnealer(cfg.resolved_annealing())
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
         self.iteration = 0

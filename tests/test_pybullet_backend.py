@@ -18,7 +18,7 @@ import pytest
 from eadex.backends.base import CONTACT_TARGETS
 from eadex.backends.pybullet_backend import PybulletBackend
 from eadex.hands.config import HandConfig, Mimic, PDGains
-from eadex.math3d import quat_mul, quat_to_mat, quat_to_axis_angle, wxyz_to_xyzw
+from eadex.math3d import quat_mul, quat_to_axis_angle, quat_to_mat, wxyz_to_xyzw
 from eadex.objects.config import ObjectConfig
 from eadex.scene import PlatformSpec, SceneSpec
 
@@ -41,7 +41,9 @@ def _sphere(r: float, xyz: str = "0 0 0") -> str:
     return f'<collision><origin xyz="{xyz}"/><geometry><sphere radius="{r}"/></geometry></collision>'
 
 
-def _joint(name: str, kind: str, parent: str, child: str, xyz: str, axis: str, lo: float, hi: float, extra: str = "") -> str:
+def _joint(
+    name: str, kind: str, parent: str, child: str, xyz: str, axis: str, lo: float, hi: float, extra: str = ""
+) -> str:
     lim = f'<limit lower="{lo}" upper="{hi}" effort="100" velocity="10"/>' if kind != "fixed" else ""
     ax = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
     return (
@@ -52,14 +54,21 @@ def _joint(name: str, kind: str, parent: str, child: str, xyz: str, axis: str, l
 
 def _wrist() -> str:
     """base + six wrist joints (tiny dummy links) ending in ``wyaw``, then fixed ``palm_mount``."""
-    links = "".join(f'<link name="{n}">{_inertial(0.001, i=1e-7)}</link>' for n in ("base", "wx", "wy", "wz", "wr", "wp", "wyaw"))
-    chain = [("wrist_x", "prismatic", "base", "wx", "1 0 0", -1, 1), ("wrist_y", "prismatic", "wx", "wy", "0 1 0", -1, 1),
-             ("wrist_z", "prismatic", "wy", "wz", "0 0 1", -1, 1), ("wrist_roll", "revolute", "wz", "wr", "1 0 0", -6.2, 6.2),
-             ("wrist_pitch", "revolute", "wr", "wp", "0 1 0", -6.2, 6.2), ("wrist_yaw", "revolute", "wp", "wyaw", "0 0 1", -6.2, 6.2)]  # fmt: skip
+    names = ("base", "wx", "wy", "wz", "wr", "wp", "wyaw")
+    links = "".join(f'<link name="{n}">{_inertial(0.001, i=1e-7)}</link>' for n in names)
+    chain = [
+        ("wrist_x", "prismatic", "base", "wx", "1 0 0", -1, 1),
+        ("wrist_y", "prismatic", "wx", "wy", "0 1 0", -1, 1),
+        ("wrist_z", "prismatic", "wy", "wz", "0 0 1", -1, 1),
+        ("wrist_roll", "revolute", "wz", "wr", "1 0 0", -6.2, 6.2),
+        ("wrist_pitch", "revolute", "wr", "wp", "0 1 0", -6.2, 6.2),
+        ("wrist_yaw", "revolute", "wp", "wyaw", "0 0 1", -6.2, 6.2),
+    ]
     joints = "".join(_joint(n, k, a, b, "0 0 0", ax, lo, hi) for n, k, a, b, ax, lo, hi in chain)
     return links + joints + _joint("palm_mount", "fixed", "wyaw", "palm", "0 0 0", "", 0, 0)
 
 
+_MIMIC = '<mimic joint="index_j1" multiplier="1.06399" offset="-0.04545"/>'
 HAND_URDF = f"""<?xml version="1.0"?>
 <robot name="testhand">{_wrist()}
   <link name="palm">{_inertial(0.3, "0 0 0.002", i=2e-4)}{_box("0.08 0.06 0.02")}</link>
@@ -69,8 +78,7 @@ HAND_URDF = f"""<?xml version="1.0"?>
   <link name="thumb_prox">{_inertial(0.02, "0 0.02 0", i=2e-6)}{_box("0.015 0.04 0.015", "0 0.02 0")}</link>
   <link name="thumb_tip">{_inertial(0.002, i=5e-8)}{_sphere(0.008)}</link>
   {_joint("index_j1", "revolute", "palm", "index_prox", "0.04 0 0", "0 1 0", -0.5, 1.6)}
-  {_joint("index_j2", "revolute", "index_prox", "index_dist", "0.04 0 0", "0 1 0", -0.2, 1.7,
-          '<mimic joint="index_j1" multiplier="1.06399" offset="-0.04545"/>')}
+  {_joint("index_j2", "revolute", "index_prox", "index_dist", "0.04 0 0", "0 1 0", -0.2, 1.7, _MIMIC)}
   {_joint("index_tip_joint", "fixed", "index_dist", "index_tip", "0.03 0 0", "", 0, 0)}
   {_joint("thumb_j1", "revolute", "palm", "thumb_prox", "0 0.03 0", "1 0 0", -1.6, 0.6)}
   {_joint("thumb_tip_joint", "fixed", "thumb_prox", "thumb_tip", "0 0.05 0", "", 0, 0)}
@@ -89,9 +97,10 @@ OVERLAP_URDF = f"""<?xml version="1.0"?>
 </robot>"""
 
 # bottom's inertial frame is offset AND rotated: exercises the COM <-> link-frame conversion
+_BOTTOM_INERTIAL = _inertial(0.3, "0.01 -0.005 0.03", "0.1 0.2 0.3", i=5e-4)
 OBJECT_URDF = f"""<?xml version="1.0"?>
 <robot name="testbox">
-  <link name="bottom">{_inertial(0.3, "0.01 -0.005 0.03", "0.1 0.2 0.3", i=5e-4)}{_box("0.1 0.1 0.06", "0 0 0.03")}</link>
+  <link name="bottom">{_BOTTOM_INERTIAL}{_box("0.1 0.1 0.06", "0 0 0.03")}</link>
   <link name="top">{_inertial(0.1, "0.05 0 0.005", i=1e-4)}{_box("0.1 0.1 0.01", "0.05 0 0.005")}</link>
   {_joint("hinge", "revolute", "bottom", "top", "-0.05 0 0.061", "0 -1 0", 0.0, 2.0)}
 </robot>"""
@@ -157,7 +166,7 @@ def qidx(b: PybulletBackend, name: str) -> int:
 
 
 def hold(b: PybulletBackend, steps: int) -> None:
-    """Step with targets = the current actuated pose... already set; fail on divergence."""
+    """Step ``steps`` control steps with the targets already set; fail on divergence."""
     for _ in range(steps):
         assert not b.step().any()
 
@@ -238,11 +247,11 @@ def test_step_response_time_constant(assets: Path) -> None:
     b = make(assets, object_pos=AWAY, gravity=(0.0, 0.0, 0.0))
     t = targets_of(b, {"right/index_j1": 0.5})
     b.set_joint_targets(t)
-    q = []
+    traj = []
     for _ in range(60):
         b.step()
-        q.append(b.get_state().hand_qpos[0, qidx(b, "right/index_j1")])
-    q = np.array(q) / 0.5
+        traj.append(b.get_state().hand_qpos[0, qidx(b, "right/index_j1")])
+    q = np.array(traj) / 0.5
     times = np.arange(1, 61) * b.spec.control_dt
     ideal = 1.0 - np.exp(-times * KP_FINGER / 1.0)
     assert np.abs(q - ideal).max() < 0.08, np.abs(q - ideal).max()
@@ -345,7 +354,8 @@ def test_contact_sign_fingertip_on_lid(assets: Path) -> None:
     pos = c.position[0, row, col]
     assert abs(pos[2] - lid_top) < 3e-3 and np.linalg.norm(pos[:2] - tip[:2]) < 0.01
     # the object's platform load = its weight + the push (all vertical)
-    plat = c.force[0, [c.body_index("object/bottom"), c.body_index("object/top")], c.target_index("platform")].sum(axis=0)
+    parts = [c.body_index("object/bottom"), c.body_index("object/top")]
+    plat = c.force[0, parts, c.target_index("platform")].sum(axis=0)
     assert abs(plat[2] - (0.4 * 9.81 + hand_total[2])) < 0.05 * plat[2]
     b.close()
 
@@ -357,10 +367,7 @@ def test_collision_groups_filter_pairs(assets: Path, self_collision: bool) -> No
     b.step()
     c, body = b._clients[0], b._hand_bodies[0]
     names = {i: n for n, i in b._hands[0].links.items()}
-    pairs = {
-        tuple(sorted((names[cp[3]], names[cp[4]])))
-        for cp in p.getContactPoints(body, body, physicsClientId=c)
-    }
+    pairs = {tuple(sorted((names[cp[3]], names[cp[4]]))) for cp in p.getContactPoints(body, body, physicsClientId=c)}
     want = {("index_dist", "thumb_prox"), ("index_prox", "thumb_prox")} if self_collision else set()
     assert pairs == want
     rep = b.contacts()
@@ -385,7 +392,7 @@ def _drive(b: PybulletBackend, steps: int, seed: int) -> list[np.ndarray]:
 
 def test_set_state_makes_trajectory_depend_on_state_only(assets: Path) -> None:
     """Restoring a state mid-contact twice, or into a fresh backend, gives bit-identical continuations."""
-    hq = ((-0.0756, 0.0, 0.234, 0, 0, 0, 0.7, 0.0),)  # index fingertip resting on the lid
+    hq = ((-0.0756, 0.0, 0.23, 0, 0, 0, 0.7, 0.0),)  # index finger pressed into the lid
     b = make(assets, num_envs=2, hand_qpos=hq)
     _drive(b, 30, 0)
     s = b.get_state()
@@ -422,9 +429,8 @@ def test_envs_independent_and_divergence_recovers(assets: Path) -> None:
 # ------------------------------------------------------------------------------------ misuse
 def test_protocol_names_and_misuse(assets: Path) -> None:
     b = make(assets, num_envs=2, sides=("left", "right"))
-    assert b.hand_joint_names[:9] == tuple(
-        f"left/{j}" for j in ("wrist_x", "wrist_y", "wrist_z", "wrist_roll", "wrist_pitch", "wrist_yaw", "index_j1", "thumb_j1", "index_j2")
-    )
+    wrist = ("wrist_x", "wrist_y", "wrist_z", "wrist_roll", "wrist_pitch", "wrist_yaw")
+    assert b.hand_joint_names[:9] == tuple(f"left/{j}" for j in (*wrist, "index_j1", "thumb_j1", "index_j2"))
     assert "right/index_tip" in b.hand_link_names and "right/wx" not in b.hand_link_names
     assert b.contacts().targets == CONTACT_TARGETS
     a = len(b.actuated_joint_names)
