@@ -661,8 +661,9 @@ def main(argv: list[str] | None = None) -> int:
     """Plan, skip finished runs, dispatch the rest through Ray, summarise."""
     args = build_parser().parse_args(argv)
     if args.quick:
-        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 60, 16, 16
+        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 80, 16, 16
         args.arctic_seeds = [0]
+        args.arctic_hands = args.arctic_hands[:1]
     args.demo = args.demo or C.default_demo_kind()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

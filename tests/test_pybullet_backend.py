@@ -459,3 +459,77 @@ def test_bad_assets_are_reported(assets: Path, tmp_path: Path) -> None:
     (tmp_path / "hand.urdf").write_text(HAND_URDF.replace('name="thumb_j1"', 'name="thumb_x"'))
     with pytest.raises(ValueError, match="thumb_j1"):
         PybulletBackend(SceneSpec(hands=(hand_cfg(tmp_path),), object=obj_cfg(assets)), 1)
+
+
+# ------------------------------------------------------------------------------------ vs MuJoCo
+@pytest.mark.parametrize("name,delta", [("right/joint_1.0", 0.8), ("right/wrist_yaw", 0.3), ("right/wrist_z", 0.05)])
+def test_step_response_matches_mujoco(name: str, delta: float) -> None:
+    """Built-in Allegro scene: the PD step response (10–90 % rise time, overshoot) equals MuJoCo's."""
+    pytest.importorskip("mujoco")
+    from eadex.backends import make as make_backend
+    from eadex.scene import make_scene
+
+    try:
+        spec = make_scene("allegro", "box")
+    except (FileNotFoundError, KeyError) as e:
+        pytest.skip(f"built-in assets unavailable: {e}")
+    curves = {}
+    for be in ("mujoco", "pybullet"):
+        b = make_backend(be, spec, 1)
+        s = b.get_state()
+        for side, y in (("left", 0.5), ("right", -0.5)):  # hands well clear of everything
+            s.hand_qpos[:, b.hand_joint_names.index(f"{side}/wrist_y")] = y
+            s.hand_qpos[:, b.hand_joint_names.index(f"{side}/wrist_z")] = 0.6
+        b.set_state(s)
+        t = s.hand_qpos[:, [b.hand_joint_names.index(n) for n in b.actuated_joint_names]]
+        k = b.actuated_joint_names.index(name)
+        q0 = t[0, k]
+        t[0, k] += delta
+        b.set_joint_targets(t)
+        traj = []
+        for _ in range(90):
+            b.step()
+            traj.append((b.get_state().hand_qpos[0, b.hand_joint_names.index(name)] - q0) / delta)
+        curves[be] = np.array(traj)
+        b.close()
+    dt = spec.control_dt
+
+    def rise(c: np.ndarray) -> float:
+        return float((np.argmax(c >= 0.9) - np.argmax(c >= 0.1)) * dt)
+
+    assert abs(rise(curves["pybullet"]) - rise(curves["mujoco"])) <= 2 * dt, (
+        rise(curves["pybullet"]),
+        rise(curves["mujoco"]),
+    )
+    assert abs(curves["pybullet"].max() - curves["mujoco"].max()) < 0.03
+    assert np.abs(curves["pybullet"] - curves["mujoco"]).max() < 0.1
+
+
+def test_names_initial_state_and_link_poses_match_mujoco() -> None:
+    """Built-in scenes: same names, limits and build state as MuJoCo, and the same link poses (to
+    1e-12) for a random hand pose and a rotated object with an open lid."""
+    pytest.importorskip("mujoco")
+    from eadex.backends import make as make_backend
+    from eadex.scene import make_scene
+
+    for hand in ("allegro", "inspire", "xhand"):
+        try:
+            spec = make_scene(hand, "box")
+        except (FileNotFoundError, KeyError) as e:
+            pytest.skip(f"built-in assets unavailable: {e}")
+        a, b = make_backend("mujoco", spec, 1), make_backend("pybullet", spec, 1)
+        assert a.hand_link_names == b.hand_link_names and a.hand_joint_names == b.hand_joint_names
+        np.testing.assert_array_equal(a.actuated_limits, b.actuated_limits)
+        s = b.get_state()
+        np.testing.assert_allclose(a.get_state().hand_qpos, s.hand_qpos, atol=1e-12)
+        s.hand_qpos += np.random.default_rng(0).uniform(-0.2, 0.2, s.hand_qpos.shape)
+        s.object_quat[0] = np.array([0.9, 0.1, -0.3, 0.2]) / np.linalg.norm([0.9, 0.1, -0.3, 0.2])
+        s.object_angle[0] = 0.5
+        a.set_state(s)
+        b.set_state(s)
+        names = [*b.hand_link_names, "object/bottom", "object/top"]
+        (pa, qa), (pb, qb) = a.link_poses(names), b.link_poses(names)
+        np.testing.assert_allclose(pb, pa, atol=1e-12)
+        np.testing.assert_allclose(np.abs(np.sum(qa * qb, axis=-1)), 1.0, atol=1e-12)
+        a.close()
+        b.close()

@@ -22,13 +22,19 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
   10²–10³ on the finger joints at 1/120 s). Free-space step responses match MuJoCo's (same
   10–90 % rise times). Static gain is exactly ``kp`` against every load in the prediction
   (gravity, the hand's own dynamics). LIMITATION: a load the prediction does not know (a contact)
-  meets a joint stiffness reduced to about ``kp·M_jj/(M_jj + dt·kv)`` (~0.1–5 % on finger joints,
-  ~80 % on the wrist translations); no torque law without contact knowledge can do better and
-  stay stable, and Bullet's motors are rigid constraints whose fight with a contact PGS does not
-  resolve (measured). ``contact_aware_pd=True`` adds the last step's contacts (stick/slide/off
-  active set, the object's rigid-body dynamics and its support contacts) to the prediction: exact
-  static gains in contact (tested), but ~10× slower and it diverged in jammed multi-finger grasps
-  (inspire: 23 of 400 steps), so it is off by default.
+  meets a joint stiffness of only about ``kp·M_jj/(M_jj + dt·kv)``: measured 0.2 % of kp on the
+  test thumb pressed on the platform (0.14 rad deflection for 0.005 N·m), ~80 % on the wrist
+  translations; pressed fingers deflect, then spring back at ~kp·e/kv (in a noisy Allegro press on
+  the lid: median |q̇| 8 rad/s vs MuJoCo's 1.4). A torque law that ignores the contact cannot be
+  much stiffer (≈ 2·M_jj/(dt·kv)·kp) and stay stable, and Bullet's velocity motors do not help:
+  against a contact, PGS raises a motor's impulse by only m_eff·Δv per iteration (0.06 of a
+  0.92 N·m cap after 50 iterations, measured; the Dantzig/MLCP solvers leave motors to PGS).
+  ``contact_aware_pd=True`` (experimental) adds the last step's contacts that touch a hand (stick /
+  slide / off active set over the friction cone, the object's two-body dynamics and its support
+  contacts; contacts deeper than 0.5 mm left out; a step that misses the prediction by > 0.5 rad/s
+  switches it off for 12 steps) to the prediction: exact static gains in contact (tested: thumb
+  and wrist_z within 2 %), but 2–6× slower and not robust in multi-finger presses (Inspire: 4
+  divergences in 400 noisy steps; Allegro knocked the box off the platform), so it is off.
   URDF joint damping ``d`` of the hand joints is moved into the same implicit solve. PD targets are
   clipped to the joint limits, so the implicit PD stops a joint at its limit instead of driving it
   through Bullet's limit constraint (which only acts once the limit is passed).
@@ -77,7 +83,8 @@ GROUND_FRICTION = 1.0
 _MAX_JOINT_VELOCITY = 1.0e4
 _CONTACT_COMPLIANCE = 1.0e-9  # regularisation of the contact rows of the PD prediction
 _PREDICT_MAX_PENETRATION = 5.0e-4  # m; deeper contacts are left out of the PD prediction
-_STICK_ROWS = 3
+_PREDICT_TOL = 0.5  # rad/s or m/s: a step that missed the contact prediction by more ...
+_PREDICT_COOLDOWN = 12  # ... disables it for this many physics steps
 _ACTIVE_SET_ITERS = 6  # contact mode updates (stick / slide / off) of the PD prediction
 _COL_BOTTOM, _COL_TOP, _COL_PLATFORM, _COL_HAND = 0, 1, 2, 3
 _HAND_FLAGS = p.URDF_USE_INERTIA_FROM_FILE
@@ -111,8 +118,6 @@ class _Hand:
     state_dof: np.ndarray  # (J,) DoF position of each config joint (``all_joints`` order)
     act_dof: np.ndarray  # (A,) DoF position of each actuated joint
     mimic_dof: np.ndarray  # (M,) DoF position of each mimic joint
-    mimic_src: np.ndarray  # (M,) DoF position of its source
-    mimic_mult: np.ndarray
     mimic_off: np.ndarray
     kp: np.ndarray  # (n,) per DoF
     kv: np.ndarray
@@ -164,7 +169,14 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 
 class PybulletBackend:
-    """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring)."""
+    """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring).
+
+    Args:
+        spec: the scene.
+        num_envs: number of environments (one DIRECT client each).
+        contact_aware_pd: experimental PD prediction that includes the last step's contacts
+            (exact static gains in contact, slower, less robust; see module docstring).
+    """
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1, contact_aware_pd: bool = False) -> None:
         if num_envs < 1:
@@ -178,14 +190,17 @@ class PybulletBackend:
         try:
             for _ in range(self.num_envs):
                 self._clients.append(self._build_client())
+            self._index()
         except BaseException:
             self._disconnect_all()
+            self._closed = True
             raise
-        self._index()
         self._targets = np.tile(self._init_targets, (self.num_envs, 1))
         self._diverged = np.zeros(self.num_envs, dtype=bool)
         self._stale_contacts = np.zeros(self.num_envs, dtype=bool)
         self._last_contacts: list[tuple] = [()] * self.num_envs  # getContactPoints after the last physics step
+        self._pred_vel: list[np.ndarray | None] = [None] * self.num_envs  # contact-aware predicted q̇
+        self._cooldown = np.zeros(self.num_envs, dtype=np.int64)  # physics steps without contact prediction
         # per env: (raw COM pose/velocity read back after set_state, the protocol values written)
         self._frame_cache: list[tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None]
         self._frame_cache = [None] * self.num_envs
@@ -352,8 +367,6 @@ class PybulletBackend:
                 state_dof=np.array([dof_of[j] for j in h.all_joints], dtype=np.int64),
                 act_dof=np.array([dof_of[j] for j in h.actuated_joints], dtype=np.int64),
                 mimic_dof=np.array([dof_of[m.joint] for m in h.mimic], dtype=np.int64),
-                mimic_src=np.array([dof_of[m.source] for m in h.mimic], dtype=np.int64),
-                mimic_mult=np.array([m.multiplier for m in h.mimic], dtype=np.float64),
                 mimic_off=np.array([m.offset for m in h.mimic], dtype=np.float64),
                 kp=kp,
                 kv=kv,
@@ -592,6 +605,8 @@ class PybulletBackend:
             self._reset_contact_cache(c)
             self._stale_contacts[e] = True
             self._last_contacts[e] = ()
+            self._pred_vel[e] = None
+            self._cooldown[e] = 0
 
     def _reset_contact_cache(self, c: int) -> None:
         """Drop the persistent contact manifolds (solver warm start) of client ``c``."""
@@ -649,12 +664,31 @@ class PybulletBackend:
         nh = int(offs[-1])
         # contacts that carried force in the last step; deep penetrations are being pushed apart by
         # Bullet's recovery, not holding anything, and stay out of the prediction
+        use_ct = self.contact_aware_pd
+        if use_ct:
+            # a contact prediction the last step did not follow is not trusted for a while
+            pred = self._pred_vel[e]
+            if pred is not None and np.abs(np.concatenate([hs.qd for hs in steps]) - pred).max() > _PREDICT_TOL:
+                self._cooldown[e] = _PREDICT_COOLDOWN
+            if self._cooldown[e] > 0:
+                self._cooldown[e] -= 1
+                use_ct = False
         contacts = [
-            cp
-            for cp in (self._last_contacts[e] if self.contact_aware_pd else ())
-            if cp[9] > 0.0 and cp[8] > -_PREDICT_MAX_PENETRATION
+            cp for cp in (self._last_contacts[e] if use_ct else ()) if cp[9] > 0.0 and cp[8] > -_PREDICT_MAX_PENETRATION
         ]
         hand_ct = [cp for cp in contacts if cp[1] in self._hand_body_set or cp[2] in self._hand_body_set]
+        if not hand_ct:  # each hand on its own: (M + dt·kv) q̈ = rhs with its mimic rows
+            self._pred_vel[e] = None
+            for hand, hs in zip(self._hands, steps):
+                m = len(hand.mimic_dof)
+                if m:
+                    b = (hand.mimic_off - hand.mimic_jac @ (hs.q + dt * hs.qd)) / (dt * dt)
+                    kkt = np.block([[hs.a, -hand.mimic_jac.T], [hand.mimic_jac, np.zeros((m, m))]])
+                    sol = np.linalg.solve(kkt, np.concatenate([hs.rhs, b]))
+                    self._apply_torques(c, hand, hs, sol[: len(hs.q)], sol[len(hs.q) :])
+                else:
+                    self._apply_torques(c, hand, hs, np.linalg.solve(hs.a, hs.rhs), np.zeros(0))
+            return
         use_obj = bool(hand_ct) and any(self._bodies["object"] in (cp[1], cp[2]) for cp in hand_ct)
         rows_c: list[np.ndarray] = []  # (3, ntot) per contact: normal, friction 1, friction 2
         b_c: list[np.ndarray] = []
@@ -701,7 +735,7 @@ class PybulletBackend:
                 b_m.append(float((hand.mimic_off[r] - hand.mimic_jac[r] @ (hs.q + dt * hs.qd)) / (dt * dt)))
         nm = len(rows_m)
         # active set per contact: 3 = sticking (normal + friction rows), 1 = sliding (normal), 0 = off
-        mode = [_STICK_ROWS] * len(rows_c)
+        mode = [3] * len(rows_c)
         qdd: np.ndarray = np.zeros(ntot)
         lam: np.ndarray = np.zeros(0)
         for _ in range(_ACTIVE_SET_ITERS):
@@ -726,18 +760,23 @@ class PybulletBackend:
                     mode[i], changed = 1, True
             if not changed:
                 break
+        self._pred_vel[e] = (vel + dt * qdd)[:nh] if rows_c else None
         lam_m = lam[:nm]
         mi = 0
         for hand, hs, o0, o1 in zip(self._hands, steps, offs[:-1], offs[1:]):
-            acc = qdd[o0:o1]
-            tau = np.clip(hs.spring - hs.kv * (hs.qd + dt * acc), -hand.flim, hand.flim) + hs.tgc
             m = len(hand.mimic_dof)
-            if m:
-                tau += hand.mimic_jac.T @ np.clip(lam_m[mi : mi + m], -hand.mimic_flim, hand.mimic_flim)
-                mi += m
-            p.setJointMotorControlArray(
-                hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
-            )
+            self._apply_torques(c, hand, hs, qdd[o0:o1], lam_m[mi : mi + m])
+            mi += m
+
+    def _apply_torques(self, c: int, hand: _Hand, hs: _HandStep, qdd: np.ndarray, lam_m: np.ndarray) -> None:
+        """Send ``clip(kp (q* − q − dt q̇) − kv (q̇ + dt q̈)) + τ_gc + J_mimicᵀ λ`` as joint torques."""
+        dt = self.spec.timestep
+        tau = np.clip(hs.spring - hs.kv * (hs.qd + dt * qdd), -hand.flim, hand.flim) + hs.tgc
+        if len(lam_m):
+            tau += hand.mimic_jac.T @ np.clip(lam_m, -hand.mimic_flim, hand.mimic_flim)
+        p.setJointMotorControlArray(
+            hand.body, hand.dof_joints, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+        )
 
     def _pair_friction(self, a: int, b: int) -> float:
         """Coulomb coefficient of a body pair as Bullet combines it (product of the two)."""

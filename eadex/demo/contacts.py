@@ -124,9 +124,17 @@ def capsules(kp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return kp[:, ia], kp[:, ib], np.array([s[2] for s in seg]), np.array([s[3] for s in seg])
 
 
+def load_mesh(path: str | Path) -> trimesh.Trimesh:
+    """A part mesh file as one :class:`trimesh.Trimesh` (clear error otherwise)."""
+    m = trimesh.load(str(path), force="mesh")
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise ValueError(f"{path}: not a triangle mesh")
+    return m
+
+
 def surface_samples(mesh: trimesh.Trimesh | str | Path, count: int = 1500, seed: int = 0) -> np.ndarray:
     """(N, 3) points on a part mesh surface: its vertices plus ``count`` even samples (seeded)."""
-    m = mesh if isinstance(mesh, trimesh.Trimesh) else trimesh.load(str(mesh), force="mesh")
+    m = mesh if isinstance(mesh, trimesh.Trimesh) else load_mesh(mesh)
     pts, _ = trimesh.sample.sample_surface_even(m, count, seed=seed)
     return np.concatenate([np.asarray(m.vertices), np.asarray(pts)], 0)
 

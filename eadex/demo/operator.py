@@ -5,7 +5,8 @@ with a smooth-step profile after an approach phase — is followed by two skelet
 
 * the **left** hand steadies the base: palm vertical along the base's +y side (a few mm off it,
   so it does not drag the lid), fingers hanging down, fingertips ``steady_tip_z`` above the platform;
-* the **right** hand lifts the lid: palm facing the object's front, tilted 30° up, fingers hanging
+* the **right** hand lifts the lid: palm facing the object's front, tilted 30° up and turned 20°
+  about the vertical (so the wrist's X-Y-Z chain stays clear of gimbal lock), fingers hanging
   down with the distal phalanges curled under the lid's free edge (the lowest front point of the
   ``top`` mesh), rigidly attached to the lid frame so the fingertips follow the lid's arc. The
   fingertips lead the lid edge by ``lead_dist`` so that a position-controlled replay pushes the lid open
@@ -25,7 +26,7 @@ import torch
 import trimesh
 
 from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack
-from eadex.demo.contacts import PALM_RADIUS, PHALANX_RADII, part_frames
+from eadex.demo.contacts import PALM_RADIUS, PHALANX_RADII, load_mesh, part_frames
 from eadex.demo.skeleton import SkeletonHand
 from eadex.math3d import mat_to_quat, quat_to_axis_angle
 from eadex.objects.config import ObjectConfig
@@ -44,18 +45,19 @@ class OperatorParams:
     lead_dist: float = 0.004
     approach_dist: float = 0.06
     tilt_deg: float = 30.0
+    yaw_deg: float = 20.0
     under_max: float = 0.015
-    lip_press: float = 0.002
+    lip_press: float = -0.004
     steady_gap: float = 0.002
     steady_tip_z: float = 0.035
     lift_y: float = -0.015
-    deeper: float = 0.02
-    deeper_from_deg: float = 6.0
-    deeper_to_deg: float = 20.0
+    deeper: float = 0.025
+    deeper_from_deg: float = 2.0
+    deeper_to_deg: float = 12.0
 
 
 #: Finger flexion (rad) of MCP, PIP, DIP for the lifting hook, the steadying palm and the thumb.
-HOOK_FLEX = (0.25, 0.8, 0.6)
+HOOK_FLEX = (0.3, 1.0, 0.9)
 STEADY_FLEX = (0.1, 0.1, 0.05)
 THUMB_POSE = (0.0, 0.0, 0.3)
 _FINGER_JOINTS = {"index": (1, 2, 3), "middle": (4, 5, 6), "pinky": (7, 8, 9), "ring": (10, 11, 12)}
@@ -122,8 +124,7 @@ def scripted_sequence(
     skel = SkeletonHand()
     t, angle = lid_profile(p)
     n = len(t)
-    bottom = trimesh.load(str(obj.part_meshes[0]), force="mesh")
-    top = trimesh.load(str(obj.part_meshes[1]), force="mesh")
+    bottom, top = load_mesh(obj.part_meshes[0]), load_mesh(obj.part_meshes[1])
     origin = np.asarray(obj.hinge_origin, np.float64)
     approach = np.clip(1.0 - t / p.approach_s, 0.0, 1.0) ** 2  # 1 -> 0 during the approach
 
@@ -133,6 +134,10 @@ def scripted_sequence(
     tip_c = kp_r[18]  # the middle fingertip reaches furthest under the edge
     a = np.radians(p.tilt_deg)
     r_in_top = _frame(np.array([np.sin(a), 0.0, -np.cos(a)]), np.array([np.cos(a), 0.0, np.sin(a)]))
+    # yaw about z keeps the palm normal off the hinge-normal plane: the X-Y-Z wrist never meets gimbal lock
+    yaw = np.radians(p.yaw_deg)
+    rz = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    r_in_top = rz @ r_in_top
     target, _ = lip_target(top, bottom, origin, p)
     t_in_top = target - r_in_top @ tip_c
     # once the edge has lifted, the fingers slide further under the lid (the gap below has opened)

@@ -4,17 +4,26 @@ Wrist: the robot wrist pose comes from the human hand's palm frame through a fix
 alignment. Both hands get a *knuckle frame* from the same keypoints — origin at the centroid of
 the index, middle and ring knuckles (MANO 1, 4, 10), x distal (wrist → middle knuckle), y volar
 (out of the palm), z = x × y — computed for the human per frame (:func:`palm_frame`) and for the
-robot once at its neutral finger pose. The robot frame is rotated onto the human one and placed so
-that scaling by ``s`` (the hand's ``retarget_scale``) fixes a *grasp anchor* point ``g`` in front
-of the human palm (:data:`ALIGNMENT`): robot knuckles at ``g + s (m_h − g)``, robot keypoint
-targets at ``g + s (h_k − g)``. So a larger robot hand keeps its fingertips near the human's in a
-grasp instead of overshooting them, and palm-length mismatch does not enter the finger fit.
+robot once at its neutral finger pose from its URDF. The robot frame is rotated onto the human one
+and placed so that scaling fixes a *grasp anchor* ``g`` in front of the human palm
+(:data:`ALIGNMENT`): robot knuckles at ``g + S (m_h − g)``, robot keypoint targets at
+``g + S (h_k − g)``, with ``S`` = the hand's ``retarget_scale`` distally and volarly and, laterally,
+the robot/human knuckle-spread ratio (Allegro: ``retarget_scale`` too). So a larger robot hand keeps
+its fingertips near the human's in a grasp instead of overshooting them, and palm-length or
+palm-width mismatch does not enter the finger fit. Wrist angles are unwrapped onto the X-Y-Z chain
+branch nearest the previous frame, inside the ±6.2 rad joint range (:func:`continuous_rpy`).
 
 Fingers: all frames in one batched solve over the actuated finger joints (mimic expanded by the
 URDF), minimising a Huber loss (δ = 0.02 m) on keypoint-position errors (tips weighted 1, other
-keypoints 0.05) plus ``4e-3 ‖q_t − q_{t−1}‖²`` coupling consecutive frames; Adam with projection
-onto the joint limits after every step (so violations are impossible), initialised at the neutral
-pose and refined with a decaying learning rate.
+keypoints 0.05) plus ``4e-3 ‖q_t − q_{t−1}‖²`` coupling consecutive frames (the batch form of a
+frame-to-frame warm start); Adam with projection onto the joint limits after every step (so
+violations are impossible), from the neutral pose with a decaying learning rate.
+
+Pipeline (:func:`retarget_demo`): a :class:`HumanDemo` (from a processed ARCTIC file or a raw
+sequence on an EaDex asset) → per side: wrist + fingers, then, while fingertips touch the object,
+a smooth wrist translation that puts the robot fingertips on the human ones (:func:`contact_shift`)
+→ robot contacts (:func:`eadex.demo.contacts.retarget_contacts`) → a platform-aligned
+:class:`~eadex.demo.retargeted.RetargetedDemo`.
 """
 
 from __future__ import annotations
@@ -389,9 +398,9 @@ def contact_shift(
     shift = np.where(has[:, None], num / np.maximum(cnt, 1.0)[:, None], 0.0)
     norm = np.linalg.norm(shift, axis=1, keepdims=True)
     shift = shift * np.minimum(1.0, max_shift / np.maximum(norm, 1e-12))
-    w = smooth_array(has.astype(float), sigma)
-    return smooth_array(shift, sigma) / np.maximum(smooth_array(has.astype(float), sigma), 1e-6)[:, None] * np.minimum(
-        1.0, 2.0 * w)[:, None]
+    w = smooth_array(has.astype(float), sigma)  # local fraction of frames with contact
+    mean = smooth_array(shift, sigma) / np.maximum(w, 1e-6)[:, None]  # average over contact frames nearby
+    return mean * np.minimum(1.0, 2.0 * w)[:, None]  # fades in and out around contact episodes
 
 
 def platform_offset(human: HumanDemo, platform: PlatformSpec | None = None) -> np.ndarray:

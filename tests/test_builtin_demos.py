@@ -1,0 +1,114 @@
+"""Built-in demos: packaged human sequences, noise model, cached build, and an open-loop replay that opens the lid."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from eadex import objects
+from eadex.demo import builtin
+from eadex.demo.arctic import raw_paths, read_raw
+from eadex.demo.noise import CaptureNoise, apply_capture_noise
+from eadex.demo.operator import lip_target, scripted_sequence
+from eadex.demo.retargeted import RetargetedDemo
+from eadex.demo.skeleton import SkeletonHand
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    mp = pytest.MonkeyPatch()
+    d = tmp_path_factory.mktemp("eadex_cache")
+    mp.setenv("EADEX_CACHE", str(d))
+    yield d
+    mp.undo()
+
+
+@pytest.mark.parametrize("obj", builtin.OBJECTS)
+def test_packaged_sequences_small_and_readable(obj: str) -> None:
+    paths = raw_paths(builtin.DATA_DIR, builtin.sequence_name(obj))
+    size = sum(p.stat().st_size for k, p in paths.items() if k != "misc")
+    assert size < 200_000, size
+    seq = read_raw(builtin.DATA_DIR, builtin.sequence_name(obj))
+    assert seq.meta["object"] == obj and seq.num_frames > 100
+    ang = seq.obj.arti
+    assert ang[0] == 0.0 and math.degrees(ang.max()) > 60.0 and np.all(np.diff(ang) >= -1e-12)
+    assert np.allclose(seq.obj.trans, 0.0)  # base fixed on the platform
+
+
+def test_operator_fingers_start_under_the_lid_edge() -> None:
+    obj = objects.get("mixer")
+    seq = scripted_sequence(obj)
+    sk = SkeletonHand()
+    h = seq.right
+    kp = sk.keypoints(torch.as_tensor(h.rot), torch.as_tensor(h.pose), torch.as_tensor(h.trans),
+                      torch.zeros(h.num_frames, dtype=torch.bool)).numpy()
+    t = int(round(1.2 * seq.fps))  # settled, lid still closed
+    origin = np.asarray(obj.hinge_origin)
+    from eadex.demo.contacts import load_mesh
+
+    top, bottom = load_mesh(obj.part_meshes[1]), load_mesh(obj.part_meshes[0])
+    target, under = lip_target(top, bottom, origin, builtin_params())
+    x0 = top.vertices[:, 0].min() + origin[0]
+    middle_tip = kp[t, 18]
+    assert x0 < middle_tip[0] < x0 + under + 0.005  # under the free edge
+    assert middle_tip[2] < origin[2] + top.vertices[:, 2].min()  # below the lid's underside
+
+
+def builtin_params():  # noqa: ANN201
+    from eadex.demo.operator import OperatorParams
+
+    return OperatorParams()
+
+
+def test_noise_model_seeded_and_filled() -> None:
+    seq = scripted_sequence(objects.get("box"))
+    a = apply_capture_noise(seq, CaptureNoise(seed=3))
+    b = apply_capture_noise(seq, CaptureNoise(seed=3))
+    c = apply_capture_noise(seq, CaptureNoise(seed=4))
+    assert np.array_equal(a.right.trans, b.right.trans) and not np.array_equal(a.right.trans, c.right.trans)
+    assert all(np.all(np.isfinite(getattr(a.left, k))) for k in ("rot", "pose", "trans"))
+    d = np.linalg.norm(a.right.trans - seq.right.trans, axis=1)
+    assert 0.0005 < np.median(d) < 0.02  # mm-level wrist noise, mostly along the depth axis
+    assert np.array_equal(a.obj.arti, seq.obj.arti) and a.camera is not None
+
+
+def test_build_is_cached(cache: Path) -> None:
+    t0 = time.perf_counter()
+    demo = builtin.load("xhand", "waffleiron")
+    t_build = time.perf_counter() - t0
+    assert builtin.cache_path("xhand", "waffleiron").is_file()
+    t0 = time.perf_counter()
+    again = builtin.load("xhand", "waffleiron")
+    assert time.perf_counter() - t0 < max(0.5, t_build / 4)
+    assert np.array_equal(demo.qpos, again.qpos) and again.meta["quality"] == demo.meta["quality"]
+    q = demo.meta["quality"]
+    for side in ("left", "right"):
+        assert q["sides"][side]["joint_limit_violations"] == 0
+    assert q["penetration_frames"] is not None
+    assert demo.contact_part is not None and (demo.contact_part[:, len(demo.contact_links) // 2:] >= 0).any()
+
+
+@pytest.mark.parametrize(("hand", "obj"), [("inspire", "mixer")])
+def test_replay_opens_the_lid(cache: Path, hand: str, obj: str) -> None:
+    demo = builtin.load(hand, obj)
+    assert isinstance(demo, RetargetedDemo)
+    final, peak = builtin.replay_final_angle(demo, obj)
+    assert math.degrees(final) > 45.0, (math.degrees(final), math.degrees(peak))
+
+
+def test_env_uses_builtin_demo(cache: Path) -> None:
+    from eadex.env import EaDexEnv
+
+    env = EaDexEnv(backend="mujoco", hand="xhand", object="waffleiron", demo=None)
+    try:
+        assert env.demo.hand == "xhand" and env._contact_rows is not None
+        obs = env.reset()
+        assert obs.shape == (1, env.obs_dim)
+    finally:
+        env.close()

@@ -1,0 +1,98 @@
+"""Motion retargeting of real ARCTIC sequences to all three hands, both sides; the ``eadex retarget`` CLI."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from eadex.cli import main
+from eadex.demo.arctic import read_processed
+from eadex.demo.contacts import HumanContacts
+from eadex.demo.quality import build_report
+from eadex.demo.retarget import (
+    HumanDemo,
+    continuous_rpy,
+    hand_model,
+    human_from_processed,
+    palm_frame,
+    retarget_demo,
+)
+from eadex.demo.retargeted import RetargetedDemo
+from eadex.demo.skeleton import SkeletonHand
+from eadex.hands import get
+from eadex.math3d import axis_angle_to_quat, quat_to_mat, rpy_to_mat
+
+MEDIAN_LIMIT_MM = {"allegro": 15.0, "xhand": 15.0, "inspire": 25.0}
+
+
+@pytest.fixture(scope="module")
+def mixer_human(shared: Path) -> HumanDemo:
+    """The real mixer sequence, every second frame (keeps the test fast, the poses are all there)."""
+    h = human_from_processed(read_processed(shared / "data/arctic/sequences/mixer_use_01.npy"))
+    s = slice(None, None, 2)
+    assert h.contacts is not None
+    return replace(h, fps=h.fps / 2, keypoints={k: v[s] for k, v in h.keypoints.items()},
+                   object_pos=h.object_pos[s], object_quat=h.object_quat[s], object_angle=h.object_angle[s],
+                   contacts={k: HumanContacts(v.pos[s], v.part[s]) for k, v in h.contacts.items()})
+
+
+@pytest.mark.parametrize("hand", ["allegro", "inspire", "xhand"])
+def test_real_sequence_retargets(hand: str, mixer_human: HumanDemo) -> None:
+    demo, results = retarget_demo(mixer_human, hand)
+    report = build_report(demo.name, hand, results, demo.fps)
+    a = sum(len(get(hand, s).actuated_joints) for s in ("left", "right"))
+    assert demo.qpos.shape == (mixer_human.num_frames, a) and demo.sides == ("left", "right")
+    for side, q in report.sides.items():
+        assert q.joint_limit_violations == 0, side
+        assert q.fingertip_error_mm_median < MEDIAN_LIMIT_MM[hand], (side, q)
+        assert q.frames == mixer_human.num_frames
+    # robot keypoints of the demo are the FK of its own qpos; contacts refer to collision links
+    m = hand_model(hand, "right")
+    nl = len(get(hand, "left").keypoint_links)
+    with torch.no_grad():
+        p, _ = m.kin.fk(torch.as_tensor(demo.qpos[:5, -len(m.cfg.actuated_joints):]), m.cfg.keypoint_links)
+    assert np.allclose(p.numpy(), demo.keypoints[:5, nl:], atol=1e-9)
+    assert demo.contact_part is not None and (demo.contact_part >= 0).sum() > 300
+    assert all(name.split("/", 1)[0] in ("left", "right") for name in demo.contact_links)
+    assert abs(demo.object_pos[0, 2] - 0.1) < 1e-9  # aligned onto the platform
+
+
+def test_palm_frame_of_skeleton_rest_is_its_rest_frame() -> None:
+    sk = SkeletonHand()
+    rot = torch.tensor([[0.3, -0.5, 1.1]], dtype=torch.float64)
+    z = torch.zeros(1, 45, dtype=torch.float64)
+    for left in (False, True):
+        kp = sk.keypoints(rot, z, torch.zeros(1, 3, dtype=torch.float64), torch.tensor([left])).numpy()
+        r, _ = palm_frame(kp[0], "left" if left else "right")
+        assert np.allclose(r.T @ r, np.eye(3), atol=1e-9) and np.linalg.det(r) > 0
+        want = quat_to_mat(axis_angle_to_quat(rot.numpy()[0]))
+        # x distal (wrist -> middle knuckle), y volar: the skeleton's rest x and y, rotated
+        assert np.dot(r[:, 0], want[:, 0]) > 0.99 and np.dot(r[:, 1], want[:, 1]) > 0.95
+
+
+def test_continuous_rpy_is_exact_and_jump_free() -> None:
+    t = np.linspace(0, 1, 400)
+    rpy = np.stack([3.0 * np.sin(5 * t), 1.4 * np.sin(3 * t), 4 * t], 1)
+    r = rpy_to_mat(rpy)
+    out = continuous_rpy(r)
+    assert np.allclose(rpy_to_mat(out), r, atol=1e-9)
+    assert np.abs(np.diff(out, axis=0)).max() < 0.2 and np.abs(out).max() <= 6.2
+
+
+def test_cli_retarget_json_and_output(shared: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "wf.npz"
+    seq = shared / "data/arctic/sequences/waffleiron_use_01.npy"
+    assert main(["retarget", str(seq), "--hand", "xhand", "--side", "right", "-o", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    r = rep["sides"]["right"]
+    for key in ("fingertip_error_mm_median", "fingertip_error_mm_p95", "joint_limit_violations", "frames", "fps"):
+        assert key in r
+    assert r["joint_limit_violations"] == 0 and r["fingertip_error_mm_median"] < 15.0 and r["frames"] > 100
+    demo = RetargetedDemo.load(out)
+    assert demo.sides == ("right",) and demo.meta["object_frames"] == "arctic:waffleiron"
+    assert demo.meta["quality"]["sides"]["right"]["frames"] == r["frames"]
