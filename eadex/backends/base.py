@@ -158,3 +158,50 @@ PROTOCOL_MEMBERS: tuple[str, ...] = (
     "seed",
     "close",
 )
+
+
+def resolve_env_ids(env_ids: np.ndarray | None, num_envs: int) -> np.ndarray:
+    """Integer env indices from None (all), a bool mask (num_envs,) or indices; clear errors otherwise."""
+    if env_ids is None:
+        return np.arange(num_envs)
+    ids = np.asarray(env_ids).reshape(-1)
+    if ids.dtype == bool:
+        if ids.shape != (num_envs,):
+            raise ValueError(f"env_ids mask: expected shape ({num_envs},), got {ids.shape}")
+        return np.nonzero(ids)[0]
+    if ids.size == 0:
+        return ids.astype(np.int64)
+    if not np.issubdtype(ids.dtype, np.integer):
+        raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
+    if ids.min() < 0 or ids.max() >= num_envs:
+        raise IndexError(f"env_ids out of range [0, {num_envs}): {ids}")
+    return ids
+
+
+def check_array(name: str, arr: np.ndarray, shape: tuple[int, ...], finite: bool = False) -> np.ndarray:
+    """``arr`` as float64 with exactly ``shape`` (and finite if asked), else ValueError naming ``name``."""
+    a = np.asarray(arr, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+    if finite and not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: non-finite values")
+    return a
+
+
+def checked_state(state: SimState, k: int, j: int, finite: bool = False, quat_tol: float | None = None) -> SimState:
+    """``state`` validated for ``k`` envs and ``j`` hand joints (float64 arrays; errors name the field);
+    with ``quat_tol``, object quaternions must have unit norm within it."""
+    shapes = {
+        "hand_qpos": (k, j),
+        "hand_qvel": (k, j),
+        "object_pos": (k, 3),
+        "object_quat": (k, 4),
+        "object_linvel": (k, 3),
+        "object_angvel": (k, 3),
+        "object_angle": (k,),
+        "object_angle_vel": (k,),
+    }
+    out = SimState(**{n: check_array(f"state.{n}", getattr(state, n), s, finite) for n, s in shapes.items()})
+    if quat_tol is not None and k and np.any(np.abs(np.linalg.norm(out.object_quat, axis=-1) - 1.0) > quat_tol):
+        raise ValueError("state.object_quat: unit quaternions (wxyz) expected")
+    return out

@@ -24,7 +24,14 @@ import mujoco
 import numpy as np
 
 from eadex.backends._mjcf_build import BuiltScene, build_scene
-from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
+from eadex.backends.base import (
+    CONTACT_TARGETS,
+    ContactReport,
+    SimState,
+    check_array,
+    checked_state,
+    resolve_env_ids,
+)
 from eadex.scene import SceneSpec
 
 #: |qvel| (rad/s or m/s) above which an env counts as exploded
@@ -85,25 +92,7 @@ class MujocoBackend:
             raise RuntimeError("MujocoBackend is closed")
 
     def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
-        if env_ids is None:
-            return np.arange(self.num_envs)
-        ids = np.asarray(env_ids).reshape(-1)
-        if ids.dtype == bool:
-            if ids.shape != (self.num_envs,):
-                raise ValueError(f"env_ids mask: expected shape ({self.num_envs},), got {ids.shape}")
-            return np.nonzero(ids)[0]
-        if not np.issubdtype(ids.dtype, np.integer):
-            raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
-        if ids.size and (ids.min() < 0 or ids.max() >= self.num_envs):
-            raise IndexError(f"env_ids out of range [0, {self.num_envs}): {ids}")
-        return ids
-
-    @staticmethod
-    def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        a = np.asarray(arr, dtype=np.float64)
-        if a.shape != shape:
-            raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
-        return a
+        return resolve_env_ids(env_ids, self.num_envs)
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> SimState:
@@ -137,14 +126,9 @@ class MujocoBackend:
         self._check_open()
         ids = self._env_ids(env_ids)
         k, j = len(ids), len(self.hand_joint_names)
-        hq = self._check_shape("state.hand_qpos", state.hand_qpos, (k, j))
-        hv = self._check_shape("state.hand_qvel", state.hand_qvel, (k, j))
-        pos = self._check_shape("state.object_pos", state.object_pos, (k, 3))
-        quat = self._check_shape("state.object_quat", state.object_quat, (k, 4))
-        lv = self._check_shape("state.object_linvel", state.object_linvel, (k, 3))
-        av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
-        ang = self._check_shape("state.object_angle", state.object_angle, (k,))
-        angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
+        st = checked_state(state, k, j)
+        hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
+        lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         local = _rotate(quat * [1.0, -1.0, -1.0, -1.0], av)
         b = self._b
         fq, fd = b.free_qpos_adr, b.free_dof_adr
@@ -175,7 +159,7 @@ class MujocoBackend:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints follow by equality."""
         self._check_open()
         ids = self._env_ids(env_ids)
-        t = self._check_shape("targets", targets, (len(ids), len(self.actuated_joint_names)))
+        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         aid = self._b.actuator_ids
         for r, i in enumerate(ids):
             self._datas[i].ctrl[aid] = t[r]

@@ -65,7 +65,14 @@ import numpy as np
 import sapien
 from sapien import physx
 
-from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimState
+from eadex.backends.base import (
+    CONTACT_TARGETS,
+    ContactReport,
+    SimState,
+    check_array,
+    checked_state,
+    resolve_env_ids,
+)
 from eadex.hands.config import HandConfig
 from eadex.math3d import quat_to_mat
 from eadex.scene import SceneSpec, default_wrist_pose
@@ -508,29 +515,7 @@ class SapienBackend:
             raise RuntimeError("SapienBackend is closed")
 
     def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
-        if env_ids is None:
-            return np.arange(self.num_envs)
-        ids = np.asarray(env_ids).reshape(-1)
-        if ids.dtype == bool:
-            if ids.shape != (self.num_envs,):
-                raise ValueError(f"env_ids mask: expected shape ({self.num_envs},), got {ids.shape}")
-            return np.nonzero(ids)[0]
-        if ids.size == 0:
-            return ids.astype(np.int64)
-        if not np.issubdtype(ids.dtype, np.integer):
-            raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
-        if ids.min() < 0 or ids.max() >= self.num_envs:
-            raise IndexError(f"env_ids out of range [0, {self.num_envs}): {ids}")
-        return ids
-
-    @staticmethod
-    def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        a = np.asarray(arr, dtype=np.float64)
-        if a.shape != shape:
-            raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name}: non-finite values")
-        return a
+        return resolve_env_ids(env_ids, self.num_envs)
 
     # ------------------------------------------------------------------ state
     def get_state(self) -> SimState:
@@ -580,17 +565,9 @@ class SapienBackend:
         self._check_open()
         ids = self._env_ids(env_ids)
         k, j = len(ids), len(self.hand_joint_names)
-        hq = self._check_shape("state.hand_qpos", state.hand_qpos, (k, j))
-        hv = self._check_shape("state.hand_qvel", state.hand_qvel, (k, j))
-        pos = self._check_shape("state.object_pos", state.object_pos, (k, 3))
-        quat = self._check_shape("state.object_quat", state.object_quat, (k, 4))
-        lv = self._check_shape("state.object_linvel", state.object_linvel, (k, 3))
-        av = self._check_shape("state.object_angvel", state.object_angvel, (k, 3))
-        ang = self._check_shape("state.object_angle", state.object_angle, (k,))
-        angv = self._check_shape("state.object_angle_vel", state.object_angle_vel, (k,))
-        norm = np.linalg.norm(quat, axis=-1)
-        if np.any(np.abs(norm - 1.0) > 1e-3):
-            raise ValueError(f"state.object_quat: unit quaternions (wxyz) expected, norms {norm}")
+        st = checked_state(state, k, j, finite=True, quat_tol=1e-3)
+        hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
+        lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         for r, i in enumerate(ids):
             env = self._envs[i]
             for h, art in enumerate(env.hands):
@@ -631,7 +608,7 @@ class SapienBackend:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints get coupled targets."""
         self._check_open()
         ids = self._env_ids(env_ids)
-        t = self._check_shape("targets", targets, (len(ids), len(self.actuated_joint_names)))
+        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         for r, i in enumerate(ids):
             env = self._envs[i]
             self._targets[i] = t[r]

@@ -4,7 +4,8 @@ The human sequences in ``eadex/demo/data/`` (ARCTIC raw layout, skeleton-hand pa
 by the scripted operator (:mod:`eadex.demo.operator`) following a predefined lid trajectory, then
 passed through the capture-noise model (:mod:`eadex.demo.noise`); ``python -m eadex.demo.builtin
 --regenerate`` (or ``eadex demos build --regenerate-data``) rewrites them. :func:`load` runs the
-same pipeline as real data — smoothing, contacts, retargeting, quality report — and caches the
+same pipeline as real data — smoothing, contacts, retargeting, quality report — plus a MuJoCo pass
+that pushes the reference hands out of the object where they penetrate it, and caches the
 result in ``cache_dir()/"demos"``, keyed by a hash of the inputs (sequence files, object asset,
 hand URDF) and of this pipeline's code.
 """
@@ -28,7 +29,10 @@ OBJECTS: tuple[str, ...] = ("box", "mixer", "waffleiron")
 HANDS: tuple[str, ...] = ("allegro", "inspire", "xhand")
 #: bump when the build changes in a way the hashed sources do not show
 BUILD_VERSION = 1
+#: reference penetration kept (m): the steadying hand only touches, the lifting hand may press a little
+PENETRATION_ALLOWED = {"left": 0.002, "right": 0.004}
 _CODE_MODULES = ("kinematics", "contacts", "retarget", "quality", "smooth", "skeleton", "arctic", "builtin")
+# (operator.py and noise.py only matter through the packaged data files, which are hashed)
 
 
 def sequence_name(obj: str) -> str:
@@ -86,7 +90,7 @@ def cache_path(hand: str, obj: str) -> Path:
 def build(hand: str, obj: str, check_penetration: bool = True) -> RetargetedDemo:
     """Build the (hand, obj) demo from the packaged sequence (no cache)."""
     from eadex import objects
-    from eadex.demo.quality import build_report, penetration
+    from eadex.demo.quality import build_report, penetration, resolve_penetration
     from eadex.demo.retarget import human_from_sequence, retarget_demo
 
     _check(hand, obj)
@@ -100,12 +104,18 @@ def build(hand: str, obj: str, check_penetration: bool = True) -> RetargetedDemo
     human = human_from_sequence(seq, ocfg)
     demo, results = retarget_demo(human, hand)
     report = build_report(name, hand, results, demo.fps)
+    notes: list[str] = []
     if check_penetration:
         try:
+            demo, shifts = resolve_penetration(demo, ocfg, PENETRATION_ALLOWED)
+            notes.append("reference pushed out of the object: median wrist shift (mm) "
+                         + ", ".join(f"{s} {1000 * np.median(np.linalg.norm(shifts[:, i], axis=-1)):.1f}"
+                                     for i, s in enumerate(demo.sides)))
             frames, deepest = penetration(demo, ocfg)
             report = replace(report, penetration_frames=frames, penetration_max_mm=deepest, penetration_object=obj)
         except ImportError as e:  # MuJoCo missing: report without the check
-            report = replace(report, notes=(f"penetration not checked: {e}",))
+            notes.append(f"penetration not checked: {e}")
+    report = replace(report, notes=tuple(notes))
     meta = {**demo.meta, "quality": report.to_dict(), "builtin": {"object": obj, "version": BUILD_VERSION},
             "operator": dict(seq.meta).get("operator", {})}
     return replace(demo, meta=meta)

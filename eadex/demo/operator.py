@@ -58,7 +58,7 @@ class OperatorParams:
 
 #: Finger flexion (rad) of MCP, PIP, DIP for the lifting hook, the steadying palm and the thumb.
 HOOK_FLEX = (0.3, 1.0, 0.9)
-STEADY_FLEX = (0.1, 0.1, 0.05)
+STEADY_FLEX = (0.3, 0.45, 0.3)
 THUMB_POSE = (0.0, 0.0, 0.3)
 _FINGER_JOINTS = {"index": (1, 2, 3), "middle": (4, 5, 6), "pinky": (7, 8, 9), "ring": (10, 11, 12)}
 

@@ -107,48 +107,129 @@ def side_quality(
     )
 
 
+class _RefScene:
+    """A one-env MuJoCo scene of ``demo``'s hands and ``obj`` for reading reference-pose contacts."""
+
+    def __init__(self, demo: RetargetedDemo, obj: ObjectConfig) -> None:
+        from eadex import hands
+        from eadex.backends._mjcf_build import COL_BOTTOM, COL_HAND, COL_TOP
+        from eadex.backends.mujoco_backend import MujocoBackend
+        from eadex.scene import SceneSpec
+
+        self.cfgs = tuple(hands.get(demo.hand, s) for s in demo.sides)  # type: ignore[arg-type]
+        self.sim = MujocoBackend(SceneSpec(hands=self.cfgs, object=obj), 1)
+        self.data = self.sim._datas[0]  # the backend exposes no MjData accessor; read-only use after set_state
+        col = self.sim._b.geom_col
+        m = self.sim.model
+        self.hand_side = np.array([
+            next((i for i, h in enumerate(self.cfgs) if m.body(m.geom_bodyid[g]).name.startswith(f"{h.side}/")), -1)
+            if col[g] == COL_HAND else -1 for g in range(m.ngeom)])
+        self.is_obj = np.isin(col, [COL_BOTTOM, COL_TOP])
+        act = list(self.sim.actuated_joint_names)
+        names = self.sim.hand_joint_names
+        self.act_cols = np.array([act.index(n) for n in names if n in act])
+        self.act_rows = np.array([i for i, n in enumerate(names) if n in act])
+        self.mimic = [(names.index(h.qualify(mm.joint)), act.index(h.qualify(mm.source)), mm.multiplier, mm.offset)
+                      for h in self.cfgs for mm in h.mimic]
+        self.wrist_cols = [[act.index(h.qualify(j)) for j in h.wrist_joints[:3]] for h in self.cfgs]
+
+    def set(self, demo: RetargetedDemo, qpos: np.ndarray, t: int) -> None:
+        """Write the reference state of frame ``t`` with actuated joints ``qpos`` (A,)."""
+        from eadex.backends.base import SimState
+
+        j = len(self.sim.hand_joint_names)
+        hq = np.zeros((1, j))
+        hq[0, self.act_rows] = qpos[self.act_cols]
+        for row, src, mult, off in self.mimic:
+            hq[0, row] = mult * qpos[src] + off
+        self.sim.set_state(SimState(hq, np.zeros((1, j)), demo.object_pos[t : t + 1], demo.object_quat[t : t + 1],
+                                    np.zeros((1, 3)), np.zeros((1, 3)), demo.object_angle[t : t + 1], np.zeros(1)))
+
+    def deepest(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per hand: deepest hand–object penetration (m, >= 0) and the unit direction pushing the hand out."""
+        depth = np.zeros(len(self.cfgs))
+        push = np.zeros((len(self.cfgs), 3))
+        d = self.data
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = int(con.geom[0]), int(con.geom[1])
+            for hg, og, sign in ((g1, g2, -1.0), (g2, g1, 1.0)):  # normal points from geom1 to geom2
+                s = self.hand_side[hg]
+                if s >= 0 and self.is_obj[og] and -con.dist > depth[s]:
+                    depth[s] = -float(con.dist)
+                    push[s] = sign * np.asarray(con.frame[:3])
+        return depth, push
+
+    def close(self) -> None:
+        """Release the simulator."""
+        self.sim.close()
+
+
 def penetration(demo: RetargetedDemo, obj: ObjectConfig, depth: float = PENETRATION_DEPTH) -> tuple[int, float]:
     """(frames with hand–object penetration deeper than ``depth``, deepest penetration in mm) in MuJoCo.
 
     Builds the scene with the MuJoCo backend, writes the reference state of every frame (hands at
     ``demo.qpos``, mimic joints expanded, object at its pose and angle) and reads ``contact.dist``
     of every hand–object geom pair after ``mj_forward``."""
-    from eadex import hands
-    from eadex.backends._mjcf_build import COL_BOTTOM, COL_HAND, COL_TOP
-    from eadex.backends.base import SimState
-    from eadex.backends.mujoco_backend import MujocoBackend
-    from eadex.scene import SceneSpec
-
-    cfgs = tuple(hands.get(demo.hand, s) for s in demo.sides)  # type: ignore[arg-type]
-    sim = MujocoBackend(SceneSpec(hands=cfgs, object=obj), 1)
+    scene = _RefScene(demo, obj)
     try:
-        act = list(sim.actuated_joint_names)
-        hq = np.zeros((demo.num_frames, len(sim.hand_joint_names)))
-        idx = {n: i for i, n in enumerate(sim.hand_joint_names)}
-        for j, n in enumerate(sim.hand_joint_names):
-            if n in act:
-                hq[:, j] = demo.qpos[:, act.index(n)]
-        for h in cfgs:
-            for m in h.mimic:
-                hq[:, idx[h.qualify(m.joint)]] = m.multiplier * demo.qpos[:, act.index(h.qualify(m.source))] + m.offset
-        data = sim._datas[0]  # the backend exposes no MjData accessor; read-only use after set_state
-        geom_col = sim._b.geom_col
         frames, deepest = 0, 0.0
-        z = np.zeros((1, len(sim.hand_joint_names)))
         for t in range(demo.num_frames):
-            sim.set_state(SimState(hq[t : t + 1], z, demo.object_pos[t : t + 1], demo.object_quat[t : t + 1],
-                                   np.zeros((1, 3)), np.zeros((1, 3)), demo.object_angle[t : t + 1], np.zeros(1)))
-            worst = 0.0
-            for c in range(data.ncon):
-                con = data.contact[c]
-                k1, k2 = geom_col[con.geom[0]], geom_col[con.geom[1]]
-                if {k1, k2} & {COL_HAND} and {k1, k2} & {COL_BOTTOM, COL_TOP} and -con.dist > worst:
-                    worst = -float(con.dist)
+            scene.set(demo, demo.qpos[t], t)
+            worst = float(scene.deepest()[0].max(initial=0.0))
             deepest = max(deepest, worst)
             frames += int(worst > depth)
         return frames, deepest * 1000.0
     finally:
-        sim.close()
+        scene.close()
+
+
+def resolve_penetration(
+    demo: RetargetedDemo, obj: ObjectConfig, allowed: dict[str, float] | None = None, iters: int = 6,
+    sigma: float = 1.5,
+) -> tuple[RetargetedDemo, np.ndarray]:
+    """Translate each hand out of the object where the reference penetrates deeper than ``allowed[side]``.
+
+    Per frame, up to ``iters`` times: move the wrist along the deepest contact's normal by the excess
+    depth (MuJoCo collision at the reference pose); the per-frame shifts are then smoothed over time
+    (Gaussian, ``sigma`` frames, never below the per-frame need along it). Returns the demo and the
+    shifts (T, S, 3)."""
+    from dataclasses import replace
+
+    from eadex.demo.smooth import smooth_array
+
+    allow = np.array([(allowed or {}).get(s, 0.002) for s in demo.sides])
+    scene = _RefScene(demo, obj)
+    shifts = np.zeros((demo.num_frames, len(demo.sides), 3))
+    try:
+        for t in range(demo.num_frames):
+            q = demo.qpos[t].copy()
+            for _ in range(iters):
+                scene.set(demo, q, t)
+                depth, push = scene.deepest()
+                excess = depth - allow
+                if np.all(excess <= 0):
+                    break
+                for s, cols in enumerate(scene.wrist_cols):
+                    if excess[s] > 0:
+                        step = (excess[s] + 0.0005) * push[s]
+                        shifts[t, s] += step
+                        q[cols] += step
+    finally:
+        scene.close()
+    smooth = smooth_array(shifts, sigma)
+    keep = np.linalg.norm(smooth, axis=-1, keepdims=True) >= np.linalg.norm(shifts, axis=-1, keepdims=True)
+    shifts = np.where(keep, smooth, shifts)
+    qpos = demo.qpos.copy()
+    kp = None if demo.keypoints is None else demo.keypoints.copy()
+    k0 = 0
+    for s, cols in enumerate(scene.wrist_cols):
+        qpos[:, cols] += shifts[:, s]
+        if kp is not None:
+            n = len(scene.cfgs[s].keypoint_links)
+            kp[:, k0 : k0 + n] += shifts[:, s, None]
+            k0 += n
+    return replace(demo, qpos=qpos, keypoints=kp), shifts
 
 
 def build_report(name: str, hand: str, results: dict[str, Any], fps: float) -> QualityReport:
