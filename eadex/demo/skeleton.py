@@ -139,20 +139,7 @@ def forward_kinematics(
     rest: torch.Tensor, rot: torch.Tensor, pose: torch.Tensor, trans: torch.Tensor
 ) -> torch.Tensor:
     """21 keypoints (B, 21, 3) of the tree MANO_PARENTS with rest positions ``rest`` (21, 3) or (B, 21, 3)."""
-    b = rot.shape[0]
-    rmats = axis_angle_to_matrix(torch.cat([rot[:, None], pose.reshape(b, 15, 3)], 1))  # (B, 16, 3, 3)
-    rest = rest.expand(b, NUM_KEYPOINTS, 3)
-    g_r: list[torch.Tensor] = [rmats[:, 0]]
-    g_t: list[torch.Tensor] = [rest[:, 0] + trans]
-    out = [g_t[0]]
-    for j in range(1, NUM_KEYPOINTS):
-        p = MANO_PARENTS[j]
-        t = g_t[p] + (g_r[p] @ (rest[:, j] - rest[:, p])[..., None])[..., 0]
-        out.append(t)
-        if j < NUM_MANO_JOINTS:
-            g_r.append(g_r[p] @ rmats[:, j])
-            g_t.append(t)
-    return torch.stack(out, 1)
+    return forward_kinematics_full(rest, rot, pose, trans)[0]
 
 
 class SkeletonHand:
