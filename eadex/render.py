@@ -57,10 +57,10 @@ class SceneColors:
 class Camera:
     """A fixed free camera looking at the platform (angles in degrees)."""
 
-    lookat: tuple[float, float, float] = (0.0, 0.0, 0.14)
-    distance: float = 0.85
-    azimuth: float = 180.0
-    elevation: float = -28.0
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.16)
+    distance: float = 1.05
+    azimuth: float = 150.0
+    elevation: float = -32.0
 
 
 def colorize(model: mujoco.MjModel, colors: SceneColors | None = None) -> mujoco.MjModel:
@@ -349,7 +349,10 @@ def _label(img: np.ndarray, lines: Sequence[str]) -> np.ndarray:
         return img
     out = np.ascontiguousarray(img)
     for i, text in enumerate(lines):
-        cv2.putText(out, text, (8, 20 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+        y = 20 + 18 * i
+        cv2.rectangle(out, (4, y - th - 4), (12 + tw, y + 5), (30, 30, 30), -1)
+        cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
 

@@ -16,7 +16,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +50,7 @@ class PPOConfig:
     desired_kl: float = 0.01
     hidden_dims: tuple[int, ...] = (256, 256, 128)
     activation: str = "elu"
-    init_std: float = 0.5
+    init_std: float = 0.3
 
     def rsl_rl_cfg(self) -> dict[str, Any]:
         """The train_cfg dict rsl-rl 5.x expects (actor / critic / algorithm / obs_groups)."""
@@ -87,8 +87,49 @@ class PPOConfig:
         }
 
 
+def replay_baseline(env: EaDexEnv) -> dict[str, float]:
+    """Open-loop demo replay (hands driven along the reference) of one episode per env of ``env``
+    (which must be in ``mode="replay"``): success rate, mean contact reward, mean episode length."""
+    if env.mode != "replay":
+        raise ValueError("replay_baseline needs an env built with mode='replay'")
+    env.reset()
+    con: list[float] = []
+    done = np.zeros(env.num_envs, dtype=bool)
+    succ, lengths, angles = np.zeros(env.num_envs), np.zeros(env.num_envs), np.zeros(env.num_envs)
+    zeros = np.zeros((env.num_envs, env.action_dim))
+    for _ in range(env.max_episode_steps + 1):
+        _, _, _, _, info = env.step(zeros)
+        con.append(float(info["reward_terms"]["con"][~done].mean()) if (~done).any() else 0.0)
+        fin = info["final"]
+        if fin:
+            for k, i in enumerate(fin["env_ids"]):
+                if not done[i]:
+                    succ[i], lengths[i], angles[i] = fin["success"][k], fin["length"][k], fin["final_angle"][k]
+                    done[i] = True
+        if done.all():
+            break
+    return {
+        "success_rate": float(succ.mean()),
+        "reward_con": float(np.mean(con)),
+        "episode_length": float(lengths.mean()),
+        "final_angle": float(angles.mean()),
+    }
+
+
+def calibrated_annealing(rewards: RewardConfig, replay: dict[str, float]) -> AnnealingConfig:
+    """:func:`default_annealing` with the thresholds set from the demo replay on the same backend:
+    τ_k = 0.8 × the replay's mean contact reward, T_stable = 0.9 × its episode length — "the policy
+    makes contacts about as well as the demonstration and survives about as long"."""
+    return replace(
+        default_annealing(rewards),
+        tau_k=round(0.8 * replay["reward_con"], 6),
+        t_stable=round(0.9 * replay["episode_length"], 3),
+    )
+
+
 def default_annealing(rewards: RewardConfig) -> AnnealingConfig:
-    """Annealing schedule scaled to CPU budgets (window 10, wait 20, cooldown 10 epochs)."""
+    """Annealing schedule scaled to CPU budgets (window 10, wait 20, cooldown 10 epochs); the
+    thresholds are placeholders that :func:`calibrated_annealing` replaces."""
     return AnnealingConfig(
         window=10,
         e_wait=20,
@@ -177,6 +218,8 @@ class Trainer:
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False) -> None:
         self.cfg = cfg
+        #: open-loop replay baseline measured to calibrate the annealer (None when not measured)
+        self.replay: dict[str, float] | None = None
         self.run_dir = Path(run_dir)
         self.ckpt_dir = self.run_dir / "checkpoints"
         _seed_everything(cfg.seed)
@@ -195,6 +238,19 @@ class Trainer:
             seed=cfg.seed,
             config=cfg.task,
         )
+        if cfg.annealing is None and resume:  # the run's calibrated thresholds
+            cfg = replace(cfg, annealing=load_run_config(run_dir).annealing)
+            self.cfg = cfg
+        if cfg.annealing is None and not resume:
+            # calibrate the annealing thresholds on this backend and record them in config.json
+            replay_env = EaDexEnv(
+                backend=cfg.backend, hand=cfg.hand, object=cfg.object, demo=demo, num_envs=1, seed=cfg.seed,
+                config=cfg.task, mode="replay",
+            )  # fmt: skip
+            self.replay = replay_baseline(replay_env)
+            replay_env.close()
+            cfg = replace(cfg, annealing=calibrated_annealing(cfg.task.rewards, self.replay))
+            self.cfg = cfg
         self.vec = RslRlVecEnv(self.env)
         self.train_cfg = cfg.ppo.rsl_rl_cfg()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures

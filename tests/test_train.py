@@ -38,7 +38,9 @@ def test_train_checkpoint_resume_evaluate(tmp_path: Path) -> None:
     tr.close()
     assert [m["epoch"] for m in metrics] == [0, 1]
     assert (run / "checkpoints" / "latest.pt").is_file()
-    assert load_run_config(run) == cfg
+    assert load_run_config(run) == tr.cfg  # the calibrated annealing thresholds are recorded
+    assert tr.replay is not None and tr.cfg.annealing is not None
+    assert tr.cfg.annealing.tau_k == round(0.8 * tr.replay["reward_con"], 6)
     lines = (run / "metrics.jsonl").read_text().splitlines()
     assert len(lines) == 2 and "reward_con" in json.loads(lines[0])
 
@@ -60,7 +62,7 @@ def test_train_checkpoint_resume_evaluate(tmp_path: Path) -> None:
 
 
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+    with pytest.raises(FileNotFoundError, match="not an EaDex run folder"):
         Trainer(_cfg(tmp_path), tmp_path / "empty", resume=True)
 
 

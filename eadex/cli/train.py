@@ -55,6 +55,13 @@ def _train(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    if trainer.replay is not None:
+        rp, ann = trainer.replay, trainer.cfg.resolved_annealing()
+        print(
+            f"demo replay (open loop): success {rp['success_rate'] * 100:.0f}%, "
+            f"lid {math.degrees(rp['final_angle']):.1f}°, "
+            f"contact reward {rp['reward_con']:.3f} -> annealing tau_k {ann.tau_k:.4f}, T_stable {ann.t_stable:.0f}"
+        )
     trainer.train(progress=None if args.quiet else progress)
     trainer.close()
     res = evaluate_run(run_dir, episodes=args.eval_episodes, num_envs=min(8, args.eval_episodes))

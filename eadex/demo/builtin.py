@@ -30,7 +30,9 @@ HANDS: tuple[str, ...] = ("allegro", "inspire", "xhand")
 #: bump when the build changes in a way the hashed sources do not show
 BUILD_VERSION = 1
 #: reference penetration kept (m): the steadying hand only touches, the lifting hand may press a little
-PENETRATION_ALLOWED = {"left": 0.002, "right": 0.004}
+PENETRATION_ALLOWED = {"left": 0.002, "right": 0.005}
+#: per-object operator settings (the mixer's head tips over its hinge beyond ~85°, so it opens less)
+OPERATOR_OVERRIDES: dict[str, dict[str, float]] = {"mixer": {"open_deg": 70.0}}
 _CODE_MODULES = ("kinematics", "contacts", "retarget", "quality", "smooth", "skeleton", "arctic", "builtin")
 # (operator.py and noise.py only matter through the packaged data files, which are hashed)
 
@@ -53,11 +55,12 @@ def generate_data(objects_: Sequence[str] = OBJECTS, folder: Path = DATA_DIR, se
     """(Re)write the packaged human sequences: scripted operator + capture noise, ARCTIC raw layout."""
     from eadex import objects
     from eadex.demo.noise import CaptureNoise, apply_capture_noise
-    from eadex.demo.operator import scripted_sequence
+    from eadex.demo.operator import OperatorParams, scripted_sequence
 
     out = []
     for i, name in enumerate(objects_):
-        seq = apply_capture_noise(scripted_sequence(objects.get(name), name=sequence_name(name)),
+        params = OperatorParams(**OPERATOR_OVERRIDES.get(name, {}))  # type: ignore[arg-type]
+        seq = apply_capture_noise(scripted_sequence(objects.get(name), params, name=sequence_name(name)),
                                   CaptureNoise(seed=seed + i))
         out.append(write_raw(seq, folder)["mano"])
     return out
