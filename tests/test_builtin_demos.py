@@ -94,7 +94,7 @@ def test_build_is_cached(cache: Path) -> None:
     assert demo.contact_part is not None and (demo.contact_part[:, len(demo.contact_links) // 2:] >= 0).any()
 
 
-@pytest.mark.parametrize(("hand", "obj"), [("inspire", "mixer")])
+@pytest.mark.parametrize(("hand", "obj"), [("inspire", "box")])
 def test_replay_opens_the_lid(cache: Path, hand: str, obj: str) -> None:
     demo = builtin.load(hand, obj)
     assert isinstance(demo, RetargetedDemo)

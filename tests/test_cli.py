@@ -1,0 +1,37 @@
+"""The ``eadex`` command: info lists hands, objects and backends; errors are reported, not raised."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from eadex.cli import main
+from eadex.tasks import default_config, make, names
+
+
+def test_info_json_lists_hands_objects_backends(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["info", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["hands"] == ["allegro", "inspire", "xhand"]
+    assert info["objects"] == ["box", "mixer", "waffleiron"]
+    assert set(info["backends"]["available"]) == {"mujoco", "pybullet", "sapien"}
+    assert info["versions"]["mujoco"] and info["versions"]["torch"]
+
+
+def test_info_text(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "hands:     allegro, inspire, xhand" in out and "objects:   box, mixer, waffleiron" in out
+
+
+def test_bad_run_folder_is_a_clear_error(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    assert main(["eval", str(tmp_path)]) == 1
+    assert "not an EaDex run folder" in capsys.readouterr().err
+
+
+def test_task_registry_covers_the_grid() -> None:
+    assert len(names()) == 9 and "allegro-box" in names()
+    assert default_config("xhand-mixer").success_angle == pytest.approx(0.7853981633974483)
+    with pytest.raises(KeyError, match="unknown task"):
+        make("shadow-box")
