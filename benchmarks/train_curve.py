@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import multiprocessing as mp
 import time
 from dataclasses import replace
@@ -27,6 +28,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     """Train one (setting, seed) within the time budget; return its curve rows."""
     import torch
 
+    from eadex.env import EaDexEnv
     from eadex.evaluate import rollout_episodes
     from eadex.train import TrainConfig, Trainer
 
@@ -44,6 +46,11 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
         cfg = replace(cfg, annealing=replace(cfg.resolved_annealing(), enabled=False))
     run_dir = Path(args["out"]) / f"{'anneal' if args['anneal'] else 'fixed'}-s{args['seed']}"
     tr = Trainer(cfg, run_dir)
+    # evaluation runs on its own envs so that it never disturbs the training episodes
+    eval_env = EaDexEnv(
+        backend=cfg.backend, hand=cfg.hand, object=cfg.object, num_envs=min(8, args["eval_episodes"]),
+        seed=10_000 + cfg.seed, config=cfg.task,
+    )  # fmt: skip
     rows: list[dict[str, Any]] = []
     budget = args["minutes"] * 60.0
     start = time.time()
@@ -56,7 +63,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
             "epoch": int(m["epoch"]),
             "env_steps": int(m["env_steps"]),
             "wall_time_s": round(m["wall_time"], 2),
-            "train_success": m["success_rate_recent"],
+            "train_success": None if math.isnan(m["success_rate_recent"]) else m["success_rate_recent"],
             "w_imi": m["w_imi"],
             "w_bc": m["w_bc"],
             "reward_con": m["reward_con"],
@@ -64,14 +71,14 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
         }
         if (m["epoch"] + 1) % args["eval_every"] == 0:
             t0 = time.time()
-            res = rollout_episodes(tr.env, tr.policy(), args["eval_episodes"])
-            tr.vec._obs = tr.env.reset()  # evaluation changed the env state: restart episodes
+            res = rollout_episodes(eval_env, tr.policy(), args["eval_episodes"])
             row["eval_success"] = res["success_rate"]
             eval_time += time.time() - t0
         rows.append(row)
         print(json.dumps(row), flush=True)
     tr.save(run_dir / "checkpoints" / "latest.pt")
     tr.close()
+    eval_env.close()
     return rows
 
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 from rsl_rl.algorithms import PPO
+from tensordict import TensorDict
 
 from eadex.env import EaDexEnv
 from eadex.io import atomic_write_bytes, atomic_write_text
@@ -397,13 +398,13 @@ class Trainer:
         return out
 
     def policy(self) -> Callable[[torch.Tensor], torch.Tensor]:
-        """Deterministic policy: observations (N, obs_dim) -> actions (N, action_dim)."""
+        """Deterministic policy: observations (B, obs_dim) -> actions (B, action_dim), any batch B."""
         actor = self.alg.get_policy()
         actor.eval()
 
         def act(obs: torch.Tensor) -> torch.Tensor:
             with torch.inference_mode():
-                return actor(self.vec._wrap(obs))
+                return actor(TensorDict({"policy": obs}, batch_size=[obs.shape[0]]))
 
         return act
 

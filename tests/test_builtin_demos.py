@@ -55,9 +55,12 @@ def test_operator_fingers_start_under_the_lid_edge() -> None:
     top, bottom = load_mesh(obj.part_meshes[1]), load_mesh(obj.part_meshes[0])
     target, under = lip_target(top, bottom, origin, builtin_params())
     x0 = top.vertices[:, 0].min() + origin[0]
+    front = top.vertices[top.vertices[:, 0] < top.vertices[:, 0].min() + 0.012]
+    z_lip = front[:, 2].min() + origin[2]
     middle_tip = kp[t, 18]
+    assert np.linalg.norm(middle_tip - (target + origin)) < 0.012
     assert x0 < middle_tip[0] < x0 + under + 0.005  # under the free edge
-    assert middle_tip[2] < origin[2] + top.vertices[:, 2].min()  # below the lid's underside
+    assert middle_tip[2] < z_lip  # below the lid's underside
 
 
 def builtin_params():  # noqa: ANN201

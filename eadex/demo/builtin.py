@@ -13,6 +13,7 @@ hand URDF) and of this pipeline's code.
 from __future__ import annotations
 
 import argparse
+import json
 import hashlib
 import sys
 from collections.abc import Sequence
@@ -121,6 +122,7 @@ def build(hand: str, obj: str, check_penetration: bool = True) -> RetargetedDemo
     report = replace(report, notes=tuple(notes))
     meta = {**demo.meta, "quality": report.to_dict(), "builtin": {"object": obj, "version": BUILD_VERSION},
             "operator": dict(seq.meta).get("operator", {})}
+    meta = json.loads(json.dumps(meta))  # exactly what a save/load round trip gives
     return replace(demo, meta=meta)
 
 
