@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import json
 import math
@@ -59,11 +60,19 @@ def load_demo(hand: str, obj: str, kind: str) -> Any:
 
 
 def demo_file(hand: str, obj: str, kind: str, folder: Path) -> Path:
-    """Save demo ``kind`` for (hand, object) as ``folder/{kind}-{hand}-{obj}.npz`` (reused if present)."""
+    """Save demo ``kind`` for (hand, object) as ``folder/{kind}-{hand}-{obj}.npz`` (rewritten each call, atomically:
+    the built-in demos change when their code does)."""
     path = folder / f"{kind}-{hand}-{obj}.npz"
-    if not path.is_file():
-        load_demo(hand, obj, kind).save(path)
+    load_demo(hand, obj, kind).save(path)
     return path
+
+
+def demo_identity(demo: Any) -> dict[str, Any]:
+    """Name, length and a content hash of a demo (the built-in demos are rebuilt when their code changes)."""
+    h = hashlib.sha1()
+    for a in (demo.qpos, demo.object_pos, demo.object_angle):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return {"name": demo.name, "frames": int(demo.num_frames), "fps": float(demo.fps), "sha1": h.hexdigest()[:12]}
 
 
 def backends_to_run(requested: Sequence[str] | None) -> tuple[list[str], dict[str, str]]:

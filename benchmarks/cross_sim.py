@@ -284,13 +284,22 @@ def main(argv: list[str] | None = None) -> int:
     C.write_csv(out / "cross_sim.csv", rows)
     C.write_json(
         out / "cross_sim.json",
-        {"args": vars(args), "train": tr, "eval": ev, "rows": rows, "replay": rep, "skipped": skipped},
+        {
+            "args": vars(args),
+            "demo": C.demo_identity(demo),
+            "train": tr,
+            "eval": ev,
+            "rows": rows,
+            "replay": rep,
+            "skipped": skipped,
+        },
     )
     md = [
         "# Cross-simulator transfer\n\n",
         f"Policy: PPO, {args.iterations} iterations × {args.num_envs} envs ({tr['env_steps']} env steps, "
         f"{tr['train_s']:.0f} s) on **{args.train_backend}**, {args.hand} × {args.object}, demo `{args.demo}` "
-        f"('{demo.name}', {demo.num_frames} frames). Evaluated with `evaluate_run` on every backend "
+        f"('{demo.name}', {demo.num_frames} frames, sha1 {C.demo_identity(demo)['sha1']}). "
+        "Evaluated with `evaluate_run` on every backend "
         f"({args.episodes} episodes each; ADD-AUC only for ARCTIC demos). Replay: the same demo open-loop "
         '(`mode="replay"`), one episode per backend; angle errors in degrees over the whole episode.\n\n',
         C.info_block(C.machine_info()),

@@ -215,6 +215,7 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
         with C.quiet_stdout():
             trainer = Trainer(cfg, run_dir, resume=resume)
         result["resumed_at_iteration"] = trainer.iteration if resume else None
+        result["demo"] = C.demo_identity(trainer.env.demo)
         if resume:
             _truncate_metrics(run_dir, trainer.iteration)
         try:

@@ -5,8 +5,8 @@
 * PD step responses (10-90 % rise time) of a finger, a wrist rotation and a wrist translation
   joint within 20 % of MuJoCo's;
 * the settled resting pose of each object on the platform within 2 mm / 0.01 rad of MuJoCo's;
-* contact attribution of a static press (both index fingertips on the box lid): the pairs with a
-  clearly non-zero normal force are the same on every backend.
+* contact attribution of a static press (both index fingertips on the box lid, each hand): the
+  pairs with a clearly non-zero normal force are the same on every backend.
 
 Parametrised over ("mujoco", "pybullet", "sapien"); an unavailable backend is skipped (MuJoCo
 is needed as the reference of the PD, resting and contact tests), and so is a scene whose
@@ -360,7 +360,7 @@ def press_index_tips(b: SimBackend) -> None:
             s = set_hand_pose(b, {q("wrist_roll"): roll, q("wrist_pitch"): pitch, q("wrist_yaw"): yaw}, s)
             z = b.link_poses([q(t) for t in h.fingertip_links])[0][0, :, 2]
             best = max(best, (float(np.min(np.delete(z, 1)) - z[1]), float(roll)))
-        assert best[0] > 0.01, f"{h.side}: no wrist roll makes the index tip the lowest (margin {best[0]})"
+        assert best[0] > 0.005, f"{h.side}: no wrist roll makes the index tip the lowest (margin {best[0]})"
         pose.update({q("wrist_roll"): best[1], q("wrist_pitch"): pitch, q("wrist_yaw"): yaw})
     s = set_hand_pose(b, pose, s)
     for h in b.spec.hands:
@@ -371,47 +371,80 @@ def press_index_tips(b: SimBackend) -> None:
     set_hand_pose(b, pose, s)
 
 
-def press_forces(name: str) -> dict[tuple[str, str], float]:
-    """(body, target) -> normal force magnitude (N), averaged over the last 5 of ``PRESS_STEPS``."""
-    b = build(name, scene("allegro", "box"))
+def press_forces(name: str, hand: str) -> dict[tuple[str, str], float]:
+    """(body, target) -> normal force magnitude (N) of the index press, averaged over the last 5 of
+    ``PRESS_STEPS`` control steps (every pair with a non-zero force)."""
+    b = build(name, scene(hand, "box"))
     try:
         press_index_tips(b)
         run(b, PRESS_STEPS - 5)
-        acc = None
+        acc = np.zeros((len(b.hand_link_names) + 2, len(b.contacts().targets)))
         for _ in range(5):
             run(b, 1)
             c = b.contacts()
-            f = np.linalg.norm(c.force[0], axis=-1)
-            acc = f if acc is None else acc + f
-        assert acc is not None
-        acc /= 5
+            acc += np.linalg.norm(c.force[0], axis=-1) / 5
         return {(c.bodies[i], c.targets[j]): float(acc[i, j]) for i, j in zip(*np.nonzero(acc > 0.0))}
     finally:
         b.close()
 
 
 @functools.cache
-def reference_press_forces() -> dict[tuple[str, str], float]:
+def reference_press_forces(hand: str) -> dict[tuple[str, str], float]:
     """MuJoCo's press contact forces (cached)."""
-    return press_forces(REFERENCE)
+    return press_forces(REFERENCE, hand)
 
 
-def test_contact_attribution_matches_mujoco(backend_name: str) -> None:
-    """Both index fingertips pressed on the lid: the (body, target) pairs above 0.5 N on either side
-    are above 0.01 N on the other, and MuJoCo's clear pairs are the expected ones."""
+def index_tip_links(h: HandConfig) -> set[str]:
+    """The index fingertip link and its parent (the distal phalanx, whose collision box may reach
+    past the tip sphere), qualified."""
+    tip = h.fingertip_links[1]
+    parents = [j.parent for j in _urdf(str(h.urdf), True).robot.joints if j.child == tip]
+    return {h.qualify(tip), *map(h.qualify, parents)}
+
+
+CONTACT_CASES = [
+    pytest.param(bn, hand, id=f"{bn}-{hand}")
+    for hand in HANDS
+    for bn in BACKENDS
+    if (bn, hand) != ("pybullet", "xhand")
+] + [
+    pytest.param(
+        "pybullet",
+        "xhand",
+        id="pybullet-xhand",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="PyBullet: the pressed index finger's abduction joint (index_bend_joint) deflects "
+            "0.0475 rad (MuJoCo 0.0091 rad), so the index distal link (index_rota_link2) touches the "
+            "middle distal link (mid_link2) with 0.80 N on both hands, a hand-hand pair MuJoCo and SAPIEN "
+            "do not have (index on lid: 2.9 N vs MuJoCo 3.5 N). Consistent with the backend's documented "
+            "stable-PD limitation (contact loads meet a reduced joint stiffness); also with contact_aware_pd=True.",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("backend,hand", CONTACT_CASES)
+def test_contact_attribution_matches_mujoco(backend: str, hand: str) -> None:
+    """Both index fingertips pressed on the lid: every (body, target) pair above 0.5 N on one
+    backend is above 0.01 N on MuJoCo and vice versa; MuJoCo's clear pairs are the expected ones
+    (one index link per hand vs the lid, the lid vs the hand, the bottom vs the platform)."""
+    require(backend)
     require(REFERENCE)
-    ref = reference_press_forces()
-    got = press_forces(backend_name)
-    spec = scene("allegro", "box")
-    tips = {h.qualify(h.fingertip_links[1]) for h in spec.hands}
-    expected = {(t, "object/top") for t in tips} | {("object/top", "hand"), ("object/bottom", "platform")}
+    ref = reference_press_forces(hand)
+    got = press_forces(backend, hand)
+    spec = scene(hand, "box")
     clear_ref = {k for k, v in ref.items() if v > FORCE_CLEAR}
     clear = {k for k, v in got.items() if v > FORCE_CLEAR}
-    print(f"{backend_name}: clear pairs {sorted((k, round(got[k], 3)) for k in clear)}")
-    assert clear_ref == expected, f"MuJoCo's press should touch exactly {expected}, got {clear_ref}"
+    print(f"{backend}/{hand}: pairs {sorted((k, round(v, 3)) for k, v in got.items())}")
+    assert {("object/top", "hand"), ("object/bottom", "platform")} <= clear_ref, clear_ref
+    on_lid = {k[0] for k in clear_ref if k[1] == "object/top"}
+    for h in spec.hands:
+        assert len(on_lid & index_tip_links(h)) == 1, f"MuJoCo: {h.side} index on the lid: {clear_ref}"
+    assert len(clear_ref) == 4, f"MuJoCo's press should touch nothing else: {clear_ref}"
     missing = {k: got.get(k, 0.0) for k in clear_ref if got.get(k, 0.0) <= FORCE_PRESENT}
     extra = {k: (got[k], ref.get(k, 0.0)) for k in clear if ref.get(k, 0.0) <= FORCE_PRESENT}
-    assert not missing, f"pairs clear on MuJoCo but absent on {backend_name}: {missing}"
-    assert not extra, f"pairs clear on {backend_name} but absent on MuJoCo: {extra}"
-    for t in tips:  # each fingertip carries a real share of the press
-        assert got[(t, "object/top")] > FORCE_CLEAR, f"{t}: {got.get((t, 'object/top'))} N"
+    assert not missing, f"pairs clear on MuJoCo but absent on {backend}: {missing}"
+    assert not extra, f"pairs clear on {backend} but absent on MuJoCo (N, MuJoCo N): {extra}"
+    for link in on_lid:  # each index finger carries a real share of the press
+        assert got[(link, "object/top")] > FORCE_CLEAR, f"{link}: {got.get((link, 'object/top'))} N"

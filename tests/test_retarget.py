@@ -51,6 +51,7 @@ def test_real_sequence_retargets(hand: str, mixer_human: HumanDemo) -> None:
         assert q.joint_limit_violations == 0, side
         assert q.fingertip_error_mm_median < MEDIAN_LIMIT_MM[hand], (side, q)
         assert q.frames == mixer_human.num_frames
+        assert q.max_step_rad < 0.6, (side, q.max_step_rad)  # no wrist jumps at gimbal lock (demo turned)
     # robot keypoints of the demo are the FK of its own qpos; contacts refer to collision links
     m = hand_model(hand, "right")
     nl = len(get(hand, "left").keypoint_links)

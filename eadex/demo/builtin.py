@@ -13,8 +13,8 @@ hand URDF) and of this pipeline's code.
 from __future__ import annotations
 
 import argparse
-import json
 import hashlib
+import json
 import sys
 from collections.abc import Sequence
 from dataclasses import replace

@@ -50,7 +50,7 @@ from eadex.demo.retargeted import RetargetedDemo
 from eadex.demo.skeleton import SkeletonHand
 from eadex.demo.smooth import smooth_array, smooth_sequence
 from eadex.hands.config import SIDES, HandConfig, Side
-from eadex.math3d import axis_angle_to_quat, mat_to_rpy, rpy_to_mat
+from eadex.math3d import axis_angle_to_quat, mat_to_rpy, quat_mul, quat_normalize, rpy_to_mat
 from eadex.objects.config import ObjectConfig
 from eadex.scene import PlatformSpec
 
@@ -403,6 +403,38 @@ def contact_shift(
     return mean * np.minimum(1.0, 2.0 * w)[:, None]  # fades in and out around contact episodes
 
 
+def wrist_margin(human: HumanDemo, hand: str, sides: tuple[str, ...], yaw: float = 0.0) -> float:
+    """Smallest distance (rad) of the robot wrist from the X-Y-Z chain's gimbal lock (|pitch| = π/2)
+    over all frames and ``sides`` when the whole demo is turned by ``yaw`` about the world z axis."""
+    rz = rpy_to_mat(np.array([0.0, 0.0, yaw]))
+    worst = np.pi / 2
+    for side in sides:
+        m = hand_model(hand, side)  # type: ignore[arg-type]
+        r_h, _ = palm_frame(human.keypoints[side], m.cfg.side)
+        r_w = rz @ r_h @ rpy_to_mat(np.asarray(m.alignment.rpy)) @ m.frame_r.T
+        worst = min(worst, float(np.min(np.pi / 2 - np.abs(np.arcsin(np.clip(r_w[:, 0, 2], -1, 1))))))
+    return worst
+
+
+def turn_about_z(human: HumanDemo, yaw: float) -> HumanDemo:
+    """The whole demonstration (hands and object) turned by ``yaw`` about the vertical through frame 0's object."""
+    if yaw == 0.0:
+        return human
+    rz = rpy_to_mat(np.array([0.0, 0.0, yaw]))
+    c = human.object_pos[0]
+    turn = lambda x: (x - c) @ rz.T + c  # noqa: E731
+    qz = axis_angle_to_quat(np.array([0.0, 0.0, yaw]))
+    return replace(human, keypoints={k: turn(v) for k, v in human.keypoints.items()},
+                   object_pos=turn(human.object_pos),
+                   object_quat=quat_normalize(quat_mul(np.broadcast_to(qz, human.object_quat.shape),
+                                                       human.object_quat)),
+                   meta={**human.meta, "turned_about_z_rad": float(yaw)})
+
+
+#: below this gimbal-lock margin (rad) the demo is turned about z by the best multiple of 90°
+MIN_WRIST_MARGIN = np.radians(10.0)
+
+
 def platform_offset(human: HumanDemo, platform: PlatformSpec | None = None) -> np.ndarray:
     """Translation putting frame 0's object on the platform centre (like ``EaDexEnv``'s alignment)."""
     p = platform or PlatformSpec()
@@ -416,10 +448,18 @@ def retarget_demo(
     opts: RetargetOptions | None = None,
     align_to_platform: bool = True,
     contact_correction: bool = True,
+    auto_turn: bool = True,
 ) -> tuple[RetargetedDemo, dict[str, SideResult]]:
     """Retarget ``human`` to built-in hand ``hand`` on ``sides``: the RetargetedDemo and per-side results.
 
-    With ``contact_correction`` the wrist is shifted by :func:`contact_shift` while fingers touch."""
+    With ``contact_correction`` the wrist is shifted by :func:`contact_shift` while fingers touch. With
+    ``auto_turn``, a demo whose wrists come closer than :data:`MIN_WRIST_MARGIN` to the wrist chain's
+    gimbal lock (where roll and yaw jump) is first turned about the vertical by the best multiple
+    of 90° (physically the same task; gravity stays along -z)."""
+    if auto_turn and wrist_margin(human, hand, sides) < MIN_WRIST_MARGIN:
+        yaws = [k * np.pi / 2 for k in range(4)]
+        best = max(yaws, key=lambda y: wrist_margin(human, hand, sides, y))
+        human = turn_about_z(human, best)
     offset = platform_offset(human) if align_to_platform else np.zeros(3)
     frames = human.frames()
     frames = PartFrames(frames.rot, frames.pos + offset)
