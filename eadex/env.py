@@ -9,7 +9,8 @@ protocol and computes rewards with the pure functions of :mod:`eadex.rewards` fr
     obs, reward, terminated, truncated, info = env.step(actions)   # actions (N, action_dim)
 
 ``info["final"]`` holds, for environments that finished this step, their episode statistics
-(``env_ids``, ``success``, ``final_angle``, ``length``, ``return``, ``diverged``);
+(``env_ids``, ``success``, ``final_angle``, ``length``, ``start_frame``, ``return``,
+``diverged``);
 ``info["reward_terms"]`` every reward term (N,); ``info["pre_reset"]`` the object state and demo
 frame of every env after this step, before any auto-reset (for metrics such as ADD-AUC).
 :class:`EaDexGymEnv` offers the single-environment Gymnasium-style interface.
@@ -185,10 +186,12 @@ class EaDexEnv:
             object_angle_vel=np.zeros(n),
         )
 
-    def _reset_envs(self, env_ids: np.ndarray) -> None:
+    def _reset_envs(self, env_ids: np.ndarray, frames: np.ndarray | None = None) -> None:
         if len(env_ids) == 0:
             return
-        if self.cfg.random_start:
+        if frames is not None:
+            frames = np.asarray(frames, dtype=np.int64)
+        elif self.cfg.random_start:
             hi = max(1, self.max_episode_steps // 2)
             frames = self.rng.integers(0, hi, size=len(env_ids))
         else:
@@ -215,6 +218,14 @@ class EaDexEnv:
             self.rng = np.random.default_rng(seed)
             self.sim.seed(seed)
         self._reset_envs(np.arange(self.num_envs))
+        return self._to_torch(self._observe(self.sim.get_state()))
+
+    def reset_staggered(self) -> torch.Tensor:
+        """Reset with env i starting at a random demo frame (seeded), so that the batch's episodes
+        are out of phase (like rsl-rl's ``init_at_random_ep_len``); later episodes start at the
+        usual frame. Episodes that started mid-demo report ``start_frame > 0`` in ``info["final"]``."""
+        frames = self.rng.integers(0, max(1, self.max_episode_steps), size=self.num_envs)
+        self._reset_envs(np.arange(self.num_envs), frames)
         return self._to_torch(self._observe(self.sim.get_state()))
 
     # ------------------------------------------------------------------ step
@@ -271,6 +282,7 @@ class EaDexEnv:
                 "success": (truncated[ids] & self.stats.on_platform[ids] & (angle > self.cfg.success_angle)),
                 "final_angle": angle,
                 "length": self.stats.length[ids].copy(),
+                "start_frame": self.stats.start_frame[ids].copy(),
                 "return": self.stats.ret[ids].copy(),
                 "diverged": bad[ids],
             }

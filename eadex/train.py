@@ -253,6 +253,8 @@ class Trainer:
             cfg = replace(cfg, annealing=calibrated_annealing(cfg.task.rewards, self.replay))
             self.cfg = cfg
         self.vec = RslRlVecEnv(self.env)
+        if not resume:  # out-of-phase episodes: the batch (and the annealer's signal) covers the whole demo
+            self.vec._obs = self.env.reset_staggered()
         self.train_cfg = cfg.ppo.rsl_rl_cfg()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures
             self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
@@ -333,9 +335,10 @@ class Trainer:
                 sums["total"] = sums.get("total", 0.0) + float(rew.mean())
                 fin = info["final"]
                 if fin:
-                    lengths += fin["length"].tolist()
-                    successes += fin["success"].astype(float).tolist()
-                    angles += fin["final_angle"].tolist()
+                    whole = fin["start_frame"] == 0  # staggered first episodes don't count
+                    lengths += fin["length"][whole].tolist()
+                    successes += fin["success"][whole].astype(float).tolist()
+                    angles += fin["final_angle"][whole].tolist()
             self.alg.compute_returns(obs)
         losses = self.alg.update()
         self.env_steps += steps * self.env.num_envs

@@ -119,3 +119,18 @@ def test_gym_single_env_interface() -> None:
     obs, r, term, trunc, info = env.step(np.zeros(env.action_dim))
     assert isinstance(r, float) and obs.shape == (env.obs_dim,)
     env.close()
+
+
+def test_staggered_reset_puts_envs_out_of_phase() -> None:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro", frames=60), num_envs=6, seed=2)
+    env.reset_staggered()
+    assert len(set(env.frame.tolist())) > 1 and env.frame.max() < 60
+    starts = env.frame.copy()
+    for _ in range(60):
+        _, _, _, _, info = env.step(np.zeros((6, env.action_dim)))
+        if info["final"]:
+            ids = info["final"]["env_ids"]
+            assert np.array_equal(info["final"]["start_frame"], starts[ids])
+            assert np.array_equal(info["final"]["length"], 59 - starts[ids])
+            starts[ids] = 0
+    env.close()
