@@ -434,17 +434,8 @@ def test_same_seed_same_trajectory(make: Maker) -> None:
     assert np.array_equal(fa.force, fc.force) and np.array_equal(fa.position, fc.position)
 
 
-@pytest.mark.parametrize("hand", HANDS)
-@pytest.mark.parametrize("obj", OBJECTS)
-def test_every_scene_builds_and_steps(make: Maker, hand: str, obj: str) -> None:
-    """Each hand × object, 4 envs, 200 control steps holding the pose with small noise: no divergence."""
-    b = make(hand, obj, num_envs=4)
-    states = _noisy_run(b, 200, 5, 0.01)
-    s = states[-1]
-    for f in STATE_FIELDS:
-        assert np.all(np.isfinite(getattr(s, f))), f
-    assert np.all(np.abs(s.object_pos[:, 2] - b.spec.initial_object_pos[2]) < 0.05), s.object_pos
-    assert np.all(np.abs(s.hand_qvel) < 50.0)
+# Every hand × object on every backend, 4 envs × 200 steps, is tested through EaDexEnv in
+# tests/test_env.py::test_every_task_builds_and_steps_200_without_nan.
 
 
 # ---------------------------------------------------------------------------------- misuse

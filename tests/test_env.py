@@ -9,14 +9,17 @@ import torch
 from eadex.env import EaDexEnv, EaDexGymEnv
 from eadex.task import ActionMap, TaskConfig, hold_demo
 
+BACKENDS = ("mujoco", "pybullet", "sapien")
 HANDS = ("allegro", "inspire", "xhand")
 OBJECTS = ("box", "mixer", "waffleiron")
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("hand", HANDS)
 @pytest.mark.parametrize("obj", OBJECTS)
-def test_every_task_builds_and_steps_200_without_nan(hand: str, obj: str) -> None:
-    env = EaDexEnv("mujoco", hand, obj, demo=hold_demo(hand, frames=250), num_envs=4, seed=0)
+def test_every_task_builds_and_steps_200_without_nan(backend: str, hand: str, obj: str) -> None:
+    """EaDexEnv(backend=...) for every hand × object, 4 envs, 200 steps of small random actions."""
+    env = EaDexEnv(backend, hand, obj, demo=hold_demo(hand, frames=250), num_envs=4, seed=0)
     rng = np.random.default_rng(0)
     obs = env.reset()
     assert obs.shape == (4, env.obs_dim)
@@ -25,6 +28,10 @@ def test_every_task_builds_and_steps_200_without_nan(hand: str, obj: str) -> Non
         obs, rew, term, trunc, info = env.step(a)
         assert torch.isfinite(obs).all() and torch.isfinite(rew).all()
         assert not info["diverged"].any()
+        assert not term.any()  # the object stays on the platform
+    st = env.sim.get_state()
+    assert np.all(np.abs(st.object_pos[:, 2] - env.demo.object_pos[0, 2]) < 0.05)
+    assert np.all(np.abs(st.hand_qvel) < 50.0)
     env.close()
 
 

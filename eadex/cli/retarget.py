@@ -1,10 +1,12 @@
 """``eadex retarget`` (a human sequence -> one robot hand) and ``eadex demos`` (the built-in demos).
 
 SEQUENCE may be a processed ARCTIC file (``sequences/*.npy``: contacts and object poses stay in
-ARCTIC's own object frames, recorded as ``meta.object_frames = "arctic:<object>"``; replaying
-such a demo needs the ARCTIC object imported as an asset, the built-in box/mixer/waffleiron have
-other geometry) or a raw-layout sequence (``DIR/NAME`` or ``DIR/NAME.mano.npy``, skeleton-hand
-parameters) on a built-in object asset (``--object``, default from its misc.json or its name).
+ARCTIC's own object frames, recorded as ``meta.object_frames = "arctic:<object>"``; replaying or
+penetration-checking such a demo needs the ARCTIC object imported as an asset — ``eadex assets
+import-object`` of its part meshes with axis 0 0 -1, origin 0 keeps ARCTIC's frames — given with
+``--object-asset``; the built-in box/mixer/waffleiron have other geometry and frames) or a
+raw-layout sequence (``DIR/NAME`` or ``DIR/NAME.mano.npy``, skeleton-hand parameters) on a
+built-in object asset (``--object``, default from its misc.json or its name).
 """
 
 from __future__ import annotations
@@ -22,9 +24,14 @@ def register(sub: Any) -> None:
     p.add_argument("--hand", required=True, choices=("allegro", "inspire", "xhand"))
     p.add_argument("--side", default="both", choices=("left", "right", "both"))
     p.add_argument("--object", default=None, help="built-in object asset of a raw sequence")
+    p.add_argument("--object-asset", default=None, metavar="DIR",
+                   help="asset folder of the sequence's object for the penetration check of a processed file "
+                        "(ARCTIC frames: `eadex assets import-object` of the ARCTIC part meshes, axis 0 0 -1)")
     p.add_argument("-o", "--output", default=None, help="write the RetargetedDemo (.npz) here")
     p.add_argument("--json", action="store_true", help="print the quality report as one JSON object")
     p.add_argument("--no-penetration", action="store_true", help="skip the MuJoCo penetration check")
+    p.add_argument("--keep-penetration", action="store_true",
+                   help="do not push the reference hands out of the object before the check")
     p.set_defaults(func=_retarget)
 
     d = sub.add_parser("demos", help="built-in demonstrations: list, build, show")
@@ -65,17 +72,23 @@ def _retarget(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from eadex import objects
-    from eadex.demo.quality import build_report, penetration
+    from eadex.demo.quality import build_report, penetration, resolve_penetration
     from eadex.demo.retarget import retarget_demo
+    from eadex.objects.importer import load_object
 
     human, obj = _human(args)
     sides = ("left", "right") if args.side == "both" else (args.side,)
     demo, results = retarget_demo(human, args.hand, sides)
     report = build_report(demo.name, args.hand, results, demo.fps)
-    if obj is not None and not args.no_penetration:
-        frames, deepest = penetration(demo, objects.get(obj))
-        report = replace(report, penetration_frames=frames, penetration_max_mm=deepest, penetration_object=obj)
-    elif obj is None:
+    ocfg = load_object(args.object_asset) if args.object_asset else objects.get(obj) if obj is not None else None
+    if ocfg is not None and not args.no_penetration:
+        if not args.keep_penetration:
+            from eadex.demo.builtin import PENETRATION_ALLOWED
+
+            demo, _ = resolve_penetration(demo, ocfg, PENETRATION_ALLOWED)
+        frames, deepest = penetration(demo, ocfg)
+        report = replace(report, penetration_frames=frames, penetration_max_mm=deepest, penetration_object=ocfg.name)
+    elif ocfg is None:
         report = replace(report, notes=(f"penetration not checked: contacts are in {human.object_frames} frames",))
     demo = replace(demo, meta={**demo.meta, "quality": report.to_dict()})
     if args.output:
