@@ -63,6 +63,7 @@ class RunSpec:
     eval_episodes: int = 16
     demo: str = "hold"  # "builtin" | "hold" | "arctic:SEQUENCE"
     suite: str = "lowcost"  # "lowcost" | "arctic"
+    tau_k: float | None = None  # annealing contact-reward threshold; None = the trainer's default
 
     @property
     def key(self) -> str:
@@ -84,10 +85,18 @@ def read_result(path: Path) -> dict[str, Any] | None:
         return None
 
 
+def same_spec(result: dict[str, Any], spec: RunSpec) -> bool:
+    """Whether a result JSON was produced by ``spec`` (fields added later count as their defaults)."""
+    try:
+        return RunSpec(**result.get("spec", {})) == spec
+    except TypeError:
+        return False
+
+
 def is_finished(out: Path, spec: RunSpec, skip_failed: bool = False) -> bool:
     """True when ``spec`` already has an ``ok`` (or, with ``skip_failed``, any) result for the same spec."""
     r = read_result(result_path(out, spec))
-    if r is None or r.get("spec") != asdict(spec):
+    if r is None or not same_spec(r, spec):
         return False
     return r.get("status") == "ok" or (skip_failed and r.get("status") == "failed")
 
@@ -102,6 +111,8 @@ def annealing_for(spec: RunSpec, rewards: Any) -> Any:
     it = spec.iterations
     if it < 60:
         ann = replace(ann, window=max(2, it // 8), e_wait=max(1, it // 4), cooldown=max(1, it // 8))
+    if spec.tau_k is not None:
+        ann = replace(ann, tau_k=spec.tau_k)
     return replace(ann, enabled=spec.mode == "anneal")
 
 
@@ -251,7 +262,11 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
 def plan(args: argparse.Namespace) -> list[RunSpec]:
     """Every run of the requested grid (low-cost demos, then ARCTIC when requested and available)."""
     common = dict(
-        backend=args.backend, iterations=args.iterations, num_envs=args.num_envs, eval_episodes=args.eval_episodes
+        backend=args.backend,
+        iterations=args.iterations,
+        num_envs=args.num_envs,
+        eval_episodes=args.eval_episodes,
+        tau_k=args.tau_k,
     )
     specs = [
         RunSpec(hand=h, object=o, seed=s, mode=m, demo=args.demo, **common)  # type: ignore[arg-type]
@@ -461,7 +476,7 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
     results, missing = [], []
     for s in specs:
         r = read_result(result_path(out, s))
-        if r is None or r.get("spec") != asdict(s):
+        if r is None or not same_spec(r, s):
             missing.append(s.key)
         else:
             results.append(r)
@@ -639,6 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--iterations", type=int, default=300, help="PPO iterations per run")
     ap.add_argument("--num-envs", type=int, default=32)
     ap.add_argument("--eval-episodes", type=int, default=32)
+    ap.add_argument("--tau-k", type=float, default=None, help="annealing threshold τ_k (default: the trainer's)")
     ap.add_argument("--demo", choices=("builtin", "hold"), default=None, help="default: builtin when importable")
     ap.add_argument("--arctic", action="store_true", help="also run the ARCTIC suite (ADD-AUC3)")
     ap.add_argument("--arctic-hands", nargs="+", default=list(HANDS))

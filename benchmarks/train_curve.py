@@ -42,6 +42,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
         seed=args["seed"],
         checkpoint_every=10**6,
     )
+    cfg = replace(cfg, task=replace(cfg.task, finger_action=args["finger_action"]))
     if not args["anneal"]:
         cfg = replace(cfg, annealing=replace(cfg.resolved_annealing(), enabled=False))
     run_dir = Path(args["out"]) / f"{'anneal' if args['anneal'] else 'fixed'}-s{args['seed']}"
@@ -120,6 +121,7 @@ def main() -> None:
     p.add_argument("--eval-every", type=int, default=10)
     p.add_argument("--eval-episodes", type=int, default=16)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--finger-action", default="residual", choices=["residual", "absolute"])
     p.add_argument("--out", default="results/train_curve")
     p.add_argument("--quick", action="store_true", help="3 minutes per run, eval every 5 iterations")
     a = p.parse_args()
@@ -151,7 +153,8 @@ def main() -> None:
         w.writerows(rows)
     _plot(rows, out / "curve.png")
     lines = [
-        f"# Training curve: {a.hand} × {a.object} on {a.backend}, {a.num_envs} envs, {a.minutes} min per run",
+        f"# Training curve: {a.hand} × {a.object} on {a.backend}, {a.num_envs} envs, {a.minutes} min per run, "
+        f"{a.finger_action} finger actions",
         "",
         "| setting | seed | iterations | env steps | best eval | final eval | final w_imi | final w_bc |",
         "|---|---|---|---|---|---|---|---|",

@@ -51,7 +51,7 @@ class PPOConfig:
     desired_kl: float = 0.01
     hidden_dims: tuple[int, ...] = (256, 256, 128)
     activation: str = "elu"
-    init_std: float = 0.3
+    init_std: float = 0.15
 
     def rsl_rl_cfg(self) -> dict[str, Any]:
         """The train_cfg dict rsl-rl 5.x expects (actor / critic / algorithm / obs_groups)."""
@@ -119,11 +119,11 @@ def replay_baseline(env: EaDexEnv) -> dict[str, float]:
 
 def calibrated_annealing(rewards: RewardConfig, replay: dict[str, float]) -> AnnealingConfig:
     """:func:`default_annealing` with the thresholds set from the demo replay on the same backend:
-    τ_k = 0.8 × the replay's mean contact reward, T_stable = 0.9 × its episode length — "the policy
-    makes contacts about as well as the demonstration and survives about as long"."""
+    τ_k = 0.6 × the replay's mean contact reward, T_stable = 0.9 × its episode length — "the
+    (stochastic) policy makes most of the demonstration's contacts and survives about as long"."""
     return replace(
         default_annealing(rewards),
-        tau_k=round(0.8 * replay["reward_con"], 6),
+        tau_k=round(0.6 * replay["reward_con"], 6),
         t_stable=round(0.9 * replay["episode_length"], 3),
     )
 

@@ -40,7 +40,7 @@ def test_train_checkpoint_resume_evaluate(tmp_path: Path) -> None:
     assert (run / "checkpoints" / "latest.pt").is_file()
     assert load_run_config(run) == tr.cfg  # the calibrated annealing thresholds are recorded
     assert tr.replay is not None and tr.cfg.annealing is not None
-    assert tr.cfg.annealing.tau_k == round(0.8 * tr.replay["reward_con"], 6)
+    assert tr.cfg.annealing.tau_k == round(0.6 * tr.replay["reward_con"], 6)
     lines = (run / "metrics.jsonl").read_text().splitlines()
     assert len(lines) == 2 and "reward_con" in json.loads(lines[0])
 
