@@ -524,6 +524,19 @@ def summarize(out: Path, specs: list[RunSpec], notes: list[str], args: argparse.
             if math.isfinite(rel)
             else "- relative improvement: undefined (fixed-weight success is 0 or missing)\n\n",
         ]
+        w_all = [float(r["train"]["w_imi"]) for r in low if r.get("status") == "ok" and r.get("train")]
+        fired = [
+            r for r in low if r.get("status") == "ok" and r["spec"]["mode"] == "anneal" and w_all
+            and float(r["train"]["w_imi"]) < max(w_all)
+        ]  # fmt: skip
+        if w_all and not fired:
+            con = C.nanmean(float(r["train"].get("reward_con") or math.nan) for r in low if r.get("train"))
+            notes.append(
+                "annealing never fired in these runs (final w_imi equals its initial value everywhere; last-epoch "
+                f"contact reward {con:.3f} on average, below τ_k): with the same seed the annealing and fixed "
+                "runs are the same training, so their difference is 0 by construction — raise --iterations or "
+                "lower --tau-k"
+            )
         rows = []
         for h, o in tasks:
             a, f = agg.get((h, o, "anneal"), {}), agg.get((h, o, "fixed"), {})
