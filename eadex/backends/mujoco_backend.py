@@ -86,6 +86,20 @@ class MujocoBackend:
         self._stale = False  # derived quantities lag qpos/qvel (after step, before mj_forward)
         self._closed = False
 
+    # ------------------------------------------------------------------ MuJoCo-specific access
+    def mj_data(self, env: int) -> mujoco.MjData:
+        """The live ``MjData`` of env ``env`` (for rendering and diagnostics; writing to it bypasses
+        the protocol — call :meth:`set_state` to change state)."""
+        self._check_open()
+        if not 0 <= env < self.num_envs:
+            raise IndexError(f"env {env} out of range [0, {self.num_envs})")
+        return self._datas[env]
+
+    @property
+    def scene_index(self) -> BuiltScene:
+        """Index maps of the compiled model (qpos/dof addresses, geom → contact row/column)."""
+        return self._b
+
     # ------------------------------------------------------------------ helpers
     def _check_open(self) -> None:
         if self._closed:

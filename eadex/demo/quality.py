@@ -118,8 +118,8 @@ class _RefScene:
 
         self.cfgs = tuple(hands.get(demo.hand, s) for s in demo.sides)  # type: ignore[arg-type]
         self.sim = MujocoBackend(SceneSpec(hands=self.cfgs, object=obj), 1)
-        self.data = self.sim._datas[0]  # the backend exposes no MjData accessor; read-only use after set_state
-        col = self.sim._b.geom_col
+        self.data = self.sim.mj_data(0)  # read-only use after set_state
+        col = self.sim.scene_index.geom_col
         m = self.sim.model
         self.hand_side = np.array([
             next((i for i, h in enumerate(self.cfgs) if m.body(m.geom_bodyid[g]).name.startswith(f"{h.side}/")), -1)
