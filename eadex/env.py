@@ -27,6 +27,7 @@ import torch
 from eadex import backends
 from eadex.backends.base import SimBackend, SimState
 from eadex.demo.retargeted import RetargetedDemo
+from eadex.math3d import transform_points
 from eadex.rewards import terms as R
 from eadex.scene import SceneSpec, make_scene
 from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo, rpy_quat
@@ -92,8 +93,9 @@ class EaDexEnv:
         wrist_cols = np.array(
             [[self.sim.actuated_joint_names.index(h.qualify(j)) for j in h.wrist_joints[:3]] for h in self.spec.hands]
         )
+        self._bottom_points = _mesh_vertices(self.spec.object.part_meshes[0])
         if self.cfg.align_demo_to_platform:
-            demo = align_demo(demo, self.spec.platform, self.spec.object.rest_height, wrist_cols)
+            demo = align_demo(demo, self.spec.platform, self._bottom_points, wrist_cols)
         lim = self.sim.actuated_limits
         clipped = np.clip(demo.qpos, lim[:, 0], lim[:, 1])
         if not np.array_equal(clipped, demo.qpos):  # a reference outside the joint limits is unreachable
@@ -305,10 +307,12 @@ class EaDexEnv:
 
     # ------------------------------------------------------------------ observation / reward
     def _on_platform(self, state: SimState) -> np.ndarray:
+        """Object over the platform: the centre of its bottom part's points over the footprint and
+        its lowest point no more than ``platform_z_tol`` below the platform top."""
         p = self.spec.platform
-        over = p.contains_xy(state.object_pos[:, :2])
-        high = state.object_pos[:, 2] > p.top_z + self.spec.object.rest_height - self.cfg.platform_z_tol
-        return over & high
+        pts = transform_points(state.object_pos, state.object_quat, self._bottom_points[None])  # (N, P, 3)
+        centre = (pts[..., :2].min(axis=1) + pts[..., :2].max(axis=1)) / 2
+        return p.contains_xy(centre) & (pts[..., 2].min(axis=1) > p.top_z - self.cfg.platform_z_tol)
 
     def _observe(self, state: SimState) -> np.ndarray:
         q = state.hand_qpos[:, self._act_idx]
@@ -413,6 +417,14 @@ class EaDexEnv:
     def close(self) -> None:
         """Release the backend."""
         self.sim.close()
+
+
+def _mesh_vertices(path: object) -> np.ndarray:
+    """Vertices (V, 3) of a part mesh (for platform alignment and the on-platform test)."""
+    import trimesh
+
+    mesh = trimesh.load(str(path), force="mesh")
+    return np.asarray(mesh.vertices, dtype=np.float64)  # type: ignore[attr-defined]
 
 
 def _sanitize(state: SimState) -> SimState:

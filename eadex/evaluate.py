@@ -100,7 +100,8 @@ def evaluate_run(
     seed: int = 12345,
     checkpoint: str | Path | None = None,
 ) -> dict[str, Any]:
-    """Success rate (and ADD-AUC for ARCTIC demos) of a run's policy, optionally on another backend."""
+    """Success rate and ADD-AUC (object trajectory vs the demo's) of a run's policy, optionally on
+    another backend."""
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
     if backend:
@@ -118,8 +119,7 @@ def evaluate_run(
         vec = RslRlVecEnv(env)
         ckpt = Path(checkpoint) if checkpoint else run_dir / "checkpoints" / "latest.pt"
         actor = load_policy(vec, cfg.ppo.rsl_rl_cfg(), ckpt)
-        is_arctic = env.demo.meta.get("source") == "arctic"
-        res = rollout_episodes(env, lambda o: actor(vec._wrap(o)), episodes, compute_add=is_arctic)
+        res = rollout_episodes(env, lambda o: actor(vec._wrap(o)), episodes, compute_add=True)
     finally:
         env.close()
     res.update({"run": str(run_dir), "backend": cfg.backend, "hand": cfg.hand, "object": cfg.object})

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from eadex.demo.retargeted import RetargetedDemo
-from eadex.math3d import quat_mul, quat_normalize
+from eadex.math3d import quat_mul, quat_normalize, transform_points
 from eadex.rewards.config import RewardConfig
 from eadex.scene import PlatformSpec
 
@@ -123,15 +123,18 @@ def resample_demo(demo: RetargetedDemo, dt: float) -> RetargetedDemo:
 
 
 def align_demo(
-    demo: RetargetedDemo, platform: PlatformSpec, rest_height: float, wrist_index: np.ndarray
+    demo: RetargetedDemo, platform: PlatformSpec, bottom_points: np.ndarray, wrist_index: np.ndarray
 ) -> RetargetedDemo:
-    """Translate the demo so frame 0's object rests centred on the platform.
+    """Translate the demo so that at frame 0 the object's bottom part (sample points ``bottom_points``
+    (P, 3) in its frame, posed by the demo) stands centred on the platform, its lowest point on top.
 
     ``wrist_index`` (S, 3): columns of ``qpos`` holding each side's wrist x, y, z (world-frame
-    prismatic joints, so a translation adds to them directly).
+    prismatic joints, so a translation adds to them directly). Orientation is kept.
     """
-    target = np.array([*platform.center_xy, platform.top_z + rest_height])
-    offset = target - demo.object_pos[0]
+    world = transform_points(demo.object_pos[0], demo.object_quat[0], np.asarray(bottom_points, dtype=np.float64))
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    centre_xy = (lo[:2] + hi[:2]) / 2
+    offset = np.array([*(np.asarray(platform.center_xy) - centre_xy), platform.top_z - lo[2]])
     qpos = demo.qpos.copy()
     for cols in wrist_index:
         qpos[:, cols] += offset

@@ -139,7 +139,7 @@ def register(sub: Any) -> None:
     """Add ``train``, ``eval`` and ``plot``."""
     p = sub.add_parser("train", help="train a policy with PPO + demonstration annealing")
     p.add_argument("--hand", default="allegro")
-    p.add_argument("--object", default="box")
+    p.add_argument("--object", default="box", help="built-in object name, or an imported object folder")
     p.add_argument("--backend", default="mujoco")
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--iterations", type=int, default=None, help="PPO iterations (default 60)")

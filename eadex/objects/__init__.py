@@ -15,7 +15,14 @@ def names() -> tuple[str, ...]:
 
 
 def get(name: str) -> ObjectConfig:
-    """The :class:`ObjectConfig` of a built-in object (assets must exist under ``assets/objects``)."""
+    """The :class:`ObjectConfig` of a built-in object, or of an asset folder made by
+    ``eadex assets import-object`` when ``name`` is such a folder's path (e.g. imported ARCTIC objects)."""
+    from pathlib import Path
+
     from eadex.objects import builtin
 
+    if ("/" in name or name.startswith(".")) and Path(name).is_dir():
+        from eadex.objects.importer import load_object
+
+        return load_object(name)
     return builtin.get(name)
