@@ -3,7 +3,7 @@ the same demonstration open-loop on every backend.
 
 1. Train a short PPO run (``--iterations``, ``--num-envs``) on ``--train-backend``.
 2. ``evaluate_run`` of that run on every available backend: success rate, final lid angle, ADD-AUC
-   (ARCTIC demos only), evaluation steps/s.
+   (where ``evaluate_run`` reports it), evaluation steps/s.
 3. Open-loop replay (``EaDexEnv(mode="replay")``, hands follow the reference) of the demo on every
    backend: the object's articulation-angle trajectory, its RMSE / max error against the demo and
    against MuJoCo's replay, the object's position RMSE against the demo, and replay steps/s.
@@ -300,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{tr['train_s']:.0f} s) on **{args.train_backend}**, {args.hand} × {args.object}, demo `{args.demo}` "
         f"('{demo.name}', {demo.num_frames} frames, sha1 {C.demo_identity(demo)['sha1']}). "
         "Evaluated with `evaluate_run` on every backend "
-        f"({args.episodes} episodes each; ADD-AUC only for ARCTIC demos). Replay: the same demo open-loop "
+        f"({args.episodes} episodes each; ADD-AUC = object vs demo object trajectory, when evaluate_run reports it). Replay: the same demo open-loop "
         '(`mode="replay"`), one episode per backend; angle errors in degrees over the whole episode.\n\n',
         C.info_block(C.machine_info()),
         "\n",

@@ -160,7 +160,7 @@ def demo_path_for(spec: RunSpec, out: Path) -> Path | None:
             from eadex.demo.arctic import read_processed
 
             demo = fn(read_processed(arctic_sequence_path(seq)), spec.hand)
-            if demo.meta.get("source") != "arctic":  # evaluate_run computes ADD-AUC for source == "arctic"
+            if demo.meta.get("source") != "arctic":  # tag the suite's demos (kept: the retargeter's own source)
                 demo = replace(demo, meta={**demo.meta, "source": "arctic", "source_detail": demo.meta.get("source")})
             demo.save(path)
         return path

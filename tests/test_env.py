@@ -141,3 +141,18 @@ def test_staggered_reset_puts_envs_out_of_phase() -> None:
             assert np.array_equal(info["final"]["length"], 59 - starts[ids])
             starts[ids] = 0
     env.close()
+
+
+def test_blown_up_env_is_detected_reset_and_not_propagated() -> None:
+    env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=3)
+    env.reset()
+    st = env.sim.get_state()
+    st.hand_qvel[1, 7] = np.nan  # env 1 blows up
+    env.sim.set_state(st)
+    obs, rew, term, trunc, info = env.step(np.zeros((3, env.action_dim)))
+    assert info["diverged"].tolist() == [False, True, False]
+    assert bool(term[1]) and not term[0] and not term[2]
+    assert torch.isfinite(obs).all() and torch.isfinite(rew).all() and float(rew[1]) == 0.0
+    assert np.isfinite(env.sim.get_state().hand_qvel).all()  # env 1 was reset to the demo's first frame
+    obs, rew, *_ = env.step(np.zeros((3, env.action_dim)))
+    assert torch.isfinite(obs).all()
