@@ -29,7 +29,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     import torch
 
     from eadex.env import EaDexEnv
-    from eadex.evaluate import rollout_episodes
+    from eadex.evaluate import EVAL_INIT_NOISE, rollout_episodes
     from eadex.train import TrainConfig, Trainer
 
     torch.set_num_threads(1)
@@ -50,7 +50,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     # evaluation runs on its own envs so that it never disturbs the training episodes
     eval_env = EaDexEnv(
         backend=cfg.backend, hand=cfg.hand, object=cfg.object, num_envs=min(8, args["eval_episodes"]),
-        seed=10_000 + cfg.seed, config=cfg.task,
+        seed=10_000 + cfg.seed, config=replace(cfg.task, init_noise=EVAL_INIT_NOISE),
     )  # fmt: skip
     rows: list[dict[str, Any]] = []
     budget = args["minutes"] * 60.0
@@ -141,6 +141,7 @@ def main() -> None:
             "eval_every": a.eval_every,
             "eval_episodes": a.eval_episodes,
             "out": str(out),
+            "finger_action": a.finger_action,
         }
         for s in a.seeds
         for anneal in (True, False)

@@ -1,4 +1,4 @@
-"""Evaluate a trained run: success rate (paper §4.1) and, for ARCTIC demos, ADD-AUC — on any backend."""
+"""Evaluate a trained run: success rate (paper §4.1) and ADD-AUC against its demo — on any backend."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ from eadex.env import EaDexEnv
 from eadex.metrics import add_auc, sample_part_points
 from eadex.train import load_run_config
 from eadex.vecenv import RslRlVecEnv
+
+#: std (rad) of the Gaussian noise on the initial finger joints during evaluation, so that the
+#: episodes of a deterministic policy differ (seeded by the evaluation seed)
+EVAL_INIT_NOISE = 0.05
 
 
 def load_policy(vec: RslRlVecEnv, ppo_cfg: dict[str, Any], checkpoint: Path) -> Any:
@@ -99,13 +103,15 @@ def evaluate_run(
     num_envs: int = 8,
     seed: int = 12345,
     checkpoint: str | Path | None = None,
+    init_noise: float = EVAL_INIT_NOISE,
 ) -> dict[str, Any]:
     """Success rate and ADD-AUC (object trajectory vs the demo's) of a run's policy, optionally on
-    another backend."""
+    another backend; initial finger joints are perturbed by ``init_noise`` (rad) so episodes differ."""
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
     if backend:
         cfg = replace(cfg, backend=backend)
+    cfg = replace(cfg, task=replace(cfg.task, init_noise=max(cfg.task.init_noise, init_noise)))
     torch.manual_seed(seed)
     demo = None
     if cfg.demo_path:
