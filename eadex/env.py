@@ -62,6 +62,8 @@ class EaDexEnv:
         num_envs: batch size. seed: seeds the backend and the env's own generator.
         config: :class:`~eadex.task.TaskConfig`. mode: ``"train"`` (actions drive the hands) or
             ``"replay"`` (actions are ignored; the hands follow the reference open-loop).
+        torch_threads: sets ``torch.set_num_threads`` (process-wide) unless None; 1 is fastest for
+            the env's small reward tensors next to a multi-threaded simulator.
     """
 
     def __init__(
@@ -74,9 +76,13 @@ class EaDexEnv:
         seed: int = 0,
         config: TaskConfig | None = None,
         mode: Mode = "train",
+        torch_threads: int | None = 1,
     ) -> None:
         if mode not in ("train", "replay"):
             raise ValueError(f"mode must be 'train' or 'replay', got {mode!r}")
+        if torch_threads is not None:
+            # the reward math runs on tiny tensors: intra-op threads only fight the simulator's threads
+            torch.set_num_threads(torch_threads)
         self.cfg = config or TaskConfig()
         self.backend_name, self.hand, self.object_name, self.mode = backend, hand, object, mode
         self.num_envs = int(num_envs)
