@@ -22,6 +22,7 @@ import math
 import sys
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +60,8 @@ def train(args: argparse.Namespace, demo_path: Path, run_dir: Path) -> dict[str,
     t0 = time.time()
     ckpt = run_dir / "checkpoints" / "latest.pt"
     with C.quiet_stdout():
-        resume = ckpt.is_file() and load_run_config(run_dir) == cfg
+        stored = load_run_config(run_dir) if ckpt.is_file() else None
+        resume = stored is not None and stored == replace(cfg, annealing=stored.annealing)
         trainer = Trainer(cfg, run_dir, resume=resume)
     done = trainer.iteration
     metrics = trainer.train()
@@ -300,7 +302,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{tr['train_s']:.0f} s) on **{args.train_backend}**, {args.hand} × {args.object}, demo `{args.demo}` "
         f"('{demo.name}', {demo.num_frames} frames, sha1 {C.demo_identity(demo)['sha1']}). "
         "Evaluated with `evaluate_run` on every backend "
-        f"({args.episodes} episodes each; ADD-AUC = object vs demo object trajectory, when evaluate_run reports it). Replay: the same demo open-loop "
+        f"({args.episodes} episodes each; ADD-AUC: the object vs the demo's object trajectory). "
+        "Replay: the same demo open-loop "
         '(`mode="replay"`), one episode per backend; angle errors in degrees over the whole episode.\n\n',
         C.info_block(C.machine_info()),
         "\n",

@@ -102,18 +102,32 @@ def is_finished(out: Path, spec: RunSpec, skip_failed: bool = False) -> bool:
 
 
 # ---------------------------------------------------------------------------- one run (in a Ray worker)
-def annealing_for(spec: RunSpec, rewards: Any) -> Any:
-    """The annealing schedule of a run: the trainer's default, compressed for budgets under 60 epochs,
-    disabled for ``mode == "fixed"``."""
-    from eadex.train import default_annealing
+def annealing_for(spec: RunSpec, rewards: Any, replay: dict[str, float] | None = None) -> Any:
+    """The annealing schedule of a run, or None to let the Trainer calibrate it on the demo replay.
 
-    ann = default_annealing(rewards)
+    fixed: disabled (weights never change). anneal: the Trainer's calibrated schedule; with ``--tau-k``
+    or a budget under 60 epochs it is built here (calibrated from ``replay`` when given) and, for short
+    budgets, compressed (window it/8, wait it/4, cooldown it/8)."""
+    from eadex.train import calibrated_annealing, default_annealing
+
+    if spec.mode == "fixed":
+        return replace(default_annealing(rewards), enabled=False)
     it = spec.iterations
-    if it < 60:
-        ann = replace(ann, window=max(2, it // 8), e_wait=max(1, it // 4), cooldown=max(1, it // 8))
+    if spec.tau_k is None and it >= 60:
+        return None
+    ann = calibrated_annealing(rewards, replay) if replay is not None else default_annealing(rewards)
     if spec.tau_k is not None:
         ann = replace(ann, tau_k=spec.tau_k)
-    return replace(ann, enabled=spec.mode == "anneal")
+    if it < 60:
+        ann = replace(ann, window=max(2, it // 8), e_wait=max(1, it // 4), cooldown=max(1, it // 8))
+    return replace(ann, enabled=True)
+
+
+def same_run_config(stored: Any, cfg: Any) -> bool:
+    """Whether a run folder's config is ``cfg`` (a None annealing matches the Trainer's calibrated one)."""
+    if cfg.annealing is None:
+        cfg = replace(cfg, annealing=stored.annealing)
+    return bool(stored == cfg)
 
 
 def arctic_builder() -> tuple[Callable[[Any, str], Any] | None, str]:
@@ -170,6 +184,21 @@ def demo_path_for(spec: RunSpec, out: Path) -> Path | None:
     return p
 
 
+def _replay_baseline(spec: RunSpec, demo_path: Path | None, task: Any) -> dict[str, float]:
+    """The Trainer's open-loop replay baseline (calibrates the annealing thresholds) for ``spec``."""
+    from eadex.demo.retargeted import RetargetedDemo
+    from eadex.env import EaDexEnv
+    from eadex.train import replay_baseline
+
+    demo = RetargetedDemo.load(demo_path) if demo_path else None
+    env = EaDexEnv(backend=spec.backend, hand=spec.hand, object=spec.object, demo=demo, num_envs=1, seed=spec.seed,
+                   config=task, mode="replay")  # fmt: skip
+    try:
+        return replay_baseline(env)
+    finally:
+        env.close()
+
+
 def _truncate_metrics(run_dir: Path, iteration: int) -> None:
     """Drop metrics.jsonl lines of epochs >= ``iteration`` (written after the checkpoint we resume from)."""
     p = run_dir / "metrics.jsonl"
@@ -202,6 +231,9 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
 
         demo_path = demo_path_for(spec, out)
         task = TaskConfig()
+        replay = None
+        if spec.mode == "anneal" and spec.tau_k is None and spec.iterations < 60:
+            replay = _replay_baseline(spec, demo_path, task)
         cfg = TrainConfig(
             hand=spec.hand,
             object=spec.object,
@@ -210,7 +242,7 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
             iterations=spec.iterations,
             seed=spec.seed,
             task=task,
-            annealing=annealing_for(spec, task.rewards),
+            annealing=annealing_for(spec, task.rewards, replay),
             checkpoint_every=max(1, min(10, spec.iterations // 4)),
             demo_path=str(demo_path) if demo_path else None,
         )
@@ -218,7 +250,7 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
         resume = False
         if (run_dir / "checkpoints" / "latest.pt").is_file():
             try:
-                resume = load_run_config(run_dir) == cfg
+                resume = same_run_config(load_run_config(run_dir), cfg)
             except (OSError, ValueError):
                 resume = False
         if not resume and run_dir.exists():
@@ -691,7 +723,7 @@ def main(argv: list[str] | None = None) -> int:
     """Plan, skip finished runs, dispatch the rest through Ray, summarise."""
     args = build_parser().parse_args(argv)
     if args.quick:
-        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 80, 16, 16
+        args.seeds, args.iterations, args.num_envs, args.eval_episodes = [0], 60, 16, 16
         args.arctic_seeds = [0]
         args.arctic_hands = args.arctic_hands[:1]
     args.demo = args.demo or C.default_demo_kind()

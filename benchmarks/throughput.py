@@ -76,7 +76,7 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
         import mujoco
 
         model = sim.model
-        datas = [copy.deepcopy(d) for d in sim._datas]
+        datas = [copy.deepcopy(sim.mj_data(i)) for i in range(sim.num_envs)]
 
         def serial() -> None:
             for d in datas:
@@ -100,10 +100,10 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
 
             out["raw_threaded"] = threaded
         out["_engine"] = f"mj_step x{substeps} (serial / {nthreads} threads)"  # type: ignore[assignment]
-    elif name == "PybulletBackend" and hasattr(sim, "_clients"):
+    elif name == "PybulletBackend":
         import pybullet as p
 
-        clients = list(sim._clients)
+        clients = list(sim.client_ids)
 
         def pb() -> None:
             for c in clients:
@@ -112,8 +112,8 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
 
         out["raw"] = pb
         out["_engine"] = f"stepSimulation x{substeps} per client"  # type: ignore[assignment]
-    elif name == "SapienBackend" and hasattr(sim, "_envs"):
-        scenes = [e.scene for e in sim._envs]
+    elif name == "SapienBackend":
+        scenes = list(sim.scenes)
 
         def sp() -> None:
             for s in scenes:

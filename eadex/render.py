@@ -451,9 +451,10 @@ def render(
     )
     fr: FrameRenderer | None = None
     try:
-        datas = getattr(env.sim, "_datas", None)
-        if not datas:
-            raise RuntimeError("the MuJoCo backend exposes no MjData (_datas); cannot render")
+        mj_data = getattr(env.sim, "mj_data", None)
+        if mj_data is None:
+            raise RuntimeError(f"rendering needs the MuJoCo backend, got {type(env.sim).__name__}")
+        datas = [mj_data(0)]
         fr = FrameRenderer(colorize(env.sim.model, colors), width, height, camera)  # type: ignore[attr-defined]
         act = src.policy(env) if src.policy is not None else None
         obs = env.reset()
@@ -465,7 +466,7 @@ def render(
         def grab(step: int) -> None:
             s, c = _overlays(env, src, step, colors)
             img = fr.render(datas[0], s, c)  # type: ignore[union-attr]
-            a = math.degrees(float(datas[0].qpos[env.sim._b.hinge_qpos_adr]))  # type: ignore[attr-defined]
+            a = math.degrees(float(datas[0].qpos[env.sim.scene_index.hinge_qpos_adr]))  # type: ignore[attr-defined]
             frames.append(
                 _label(img, [f"{src.label} [{mode}]", f"t {step * env.spec.control_dt:5.2f} s  lid {a:5.1f} deg"])
             )

@@ -35,7 +35,8 @@ from eadex.vecenv import RslRlVecEnv
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO and network hyper-parameters (rsl-rl names)."""
+    """PPO and network hyper-parameters (rsl-rl names). ``zero_init_actor_output`` zeroes the
+    actor's output layer so training starts from the demo replay (residual actions)."""
 
     num_steps_per_env: int = 32
     num_learning_epochs: int = 5
@@ -52,6 +53,7 @@ class PPOConfig:
     hidden_dims: tuple[int, ...] = (256, 256, 128)
     activation: str = "elu"
     init_std: float = 0.15
+    zero_init_actor_output: bool = True
 
     def rsl_rl_cfg(self) -> dict[str, Any]:
         """The train_cfg dict rsl-rl 5.x expects (actor / critic / algorithm / obs_groups)."""
@@ -209,6 +211,17 @@ def config_from_json(d: dict[str, Any]) -> TrainConfig:
     return TrainConfig(task=task, ppo=ppo, annealing=annealing, **d)
 
 
+def zero_last_linear(model: torch.nn.Module) -> None:
+    """Zero the weights and bias of the last ``nn.Linear`` of ``model``: the policy's mean action
+    starts at exactly 0 — with residual actions, the open-loop demo replay."""
+    last = [m for m in model.modules() if isinstance(m, torch.nn.Linear)]
+    if not last:
+        raise ValueError("zero_last_linear: the model has no nn.Linear layer")
+    with torch.no_grad():
+        last[-1].weight.zero_()
+        last[-1].bias.zero_()
+
+
 def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % (2**32))
@@ -258,6 +271,8 @@ class Trainer:
         self.train_cfg = cfg.ppo.rsl_rl_cfg()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures
             self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
+        if cfg.ppo.zero_init_actor_output and not resume:
+            zero_last_linear(self.alg.get_policy())
         self.annealer = DemoAnnealer(cfg.resolved_annealing())
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
         self.iteration = 0

@@ -13,7 +13,7 @@ $VPY -m pip install -q --upgrade pip
 $VPY -m pip install -q "torch==2.13.0"
 # System libraries (Debian), best effort: libusb for pyrealsense2 (RealSense capture), Mesa for
 # MuJoCo's software offscreen rendering (`eadex render`, MUJOCO_GL=osmesa or egl).
-APT_PKGS="libusb-1.0-0 libosmesa6 libgl1-mesa-dri libegl1"
+APT_PKGS="libusb-1.0-0 libosmesa6 libgl1-mesa-dri libegl1 libegl-mesa0"
 missing=""
 for pkg in $APT_PKGS; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing="$missing $pkg"

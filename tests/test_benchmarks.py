@@ -47,9 +47,12 @@ def test_relative_improvement_and_annealing_modes() -> None:
     assert math.isnan(grid.relative_improvement(0.3, 0.0))
     from eadex.rewards.config import RewardConfig
 
-    a = grid.annealing_for(grid.RunSpec("allegro", "box", 0, "anneal", iterations=40), RewardConfig())
+    replay = {"reward_con": 0.5, "episode_length": 100.0}
+    a = grid.annealing_for(grid.RunSpec("allegro", "box", 0, "anneal", iterations=40), RewardConfig(), replay)
     f = grid.annealing_for(grid.RunSpec("allegro", "box", 0, "fixed", iterations=40), RewardConfig())
-    assert a.enabled and not f.enabled and a.e_wait == 10
+    assert a.enabled and not f.enabled and a.e_wait == 10 and a.tau_k == pytest.approx(0.3)
+    # long budgets: the Trainer calibrates the thresholds itself
+    assert grid.annealing_for(grid.RunSpec("allegro", "box", 0, "anneal", iterations=80), RewardConfig()) is None
 
 
 # ---------------------------------------------------------------------------- the grid through Ray

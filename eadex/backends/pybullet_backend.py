@@ -484,6 +484,14 @@ class PybulletBackend:
             "object_angle_vel": np.asarray(0.0),
         }
 
+    # ------------------------------------------------------------------ PyBullet-specific access
+    @property
+    def client_ids(self) -> tuple[int, ...]:
+        """The ``physicsClientId`` of each env (for benchmarks and diagnostics; stepping them directly
+        bypasses the PD and mimic coupling)."""
+        self._check_open()
+        return tuple(self._clients)
+
     # ------------------------------------------------------------------ helpers
     def _check_open(self) -> None:
         if self._closed:

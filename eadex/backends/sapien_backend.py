@@ -509,6 +509,14 @@ class SapienBackend:
         self.set_state(state)
         self.set_joint_targets(self._targets.copy())
 
+    # ------------------------------------------------------------------ SAPIEN-specific access
+    @property
+    def scenes(self) -> tuple[sapien.Scene, ...]:
+        """The ``sapien.Scene`` of each env (for benchmarks and diagnostics; stepping them directly
+        bypasses the mimic coupling and gravity compensation)."""
+        self._check_open()
+        return tuple(e.scene for e in self._envs)
+
     # ------------------------------------------------------------------ helpers
     def _check_open(self) -> None:
         if self._closed:
