@@ -184,15 +184,32 @@ def demo_path_for(spec: RunSpec, out: Path) -> Path | None:
     return p
 
 
-def _replay_baseline(spec: RunSpec, demo_path: Path | None, task: Any) -> dict[str, float]:
+def env_object(spec: RunSpec, out: Path) -> str:
+    """What the env loads as the object: the built-in asset, or for the ARCTIC suite the real ARCTIC
+    object imported (frames kept, so ARCTIC object poses apply) into ``OUT/objects/arctic_<name>``."""
+    if spec.suite != "arctic":
+        return spec.object
+    folder = out / "objects" / f"arctic_{spec.object}"
+    if not (folder / "meta.json").is_file():
+        from eadex.objects.importer import import_arctic
+        from eadex.paths import shared_dir
+
+        root = shared_dir()
+        if root is None:
+            raise FileNotFoundError("EADEX_SHARED is not set: the ARCTIC objects live in $EADEX_SHARED/data/arctic")
+        import_arctic(root / "data" / "arctic" / "objects" / spec.object, folder)
+    return str(folder.resolve())
+
+
+def _replay_baseline(spec: RunSpec, demo_path: Path | None, task: Any, out: Path) -> dict[str, float]:
     """The Trainer's open-loop replay baseline (calibrates the annealing thresholds) for ``spec``."""
     from eadex.demo.retargeted import RetargetedDemo
     from eadex.env import EaDexEnv
     from eadex.train import replay_baseline
 
     demo = RetargetedDemo.load(demo_path) if demo_path else None
-    env = EaDexEnv(backend=spec.backend, hand=spec.hand, object=spec.object, demo=demo, num_envs=1, seed=spec.seed,
-                   config=task, mode="replay")  # fmt: skip
+    env = EaDexEnv(backend=spec.backend, hand=spec.hand, object=env_object(spec, out), demo=demo, num_envs=1,
+                   seed=spec.seed, config=task, mode="replay")  # fmt: skip
     try:
         return replay_baseline(env)
     finally:
@@ -233,10 +250,10 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
         task = TaskConfig()
         replay = None
         if spec.mode == "anneal" and spec.tau_k is None and spec.iterations < 60:
-            replay = _replay_baseline(spec, demo_path, task)
+            replay = _replay_baseline(spec, demo_path, task, out)
         cfg = TrainConfig(
             hand=spec.hand,
-            object=spec.object,
+            object=env_object(spec, out),
             backend=spec.backend,
             num_envs=spec.num_envs,
             iterations=spec.iterations,
@@ -754,6 +771,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     if args.max_runs is not None:
         todo = todo[: args.max_runs]
+    for spec in todo:  # import the ARCTIC objects once, before the workers need them
+        env_object(spec, out)
     if todo and not args.summary_only:
         try:
             import ray  # noqa: F401
