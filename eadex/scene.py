@@ -87,6 +87,15 @@ class SceneSpec:
                         f"SceneSpec.hand_qpos[{h.side}]: {len(h.actuated_joints)} values expected, got {len(q)}"
                     )
 
+    def initial_hand_qpos(self, i: int, limits: np.ndarray) -> np.ndarray:
+        """Initial actuated-joint values of hand ``i``: ``hand_qpos[i]`` if given, else the default
+        wrist pose and zero fingers, clipped to ``limits`` (A, 2)."""
+        if self.hand_qpos is not None:
+            return np.asarray(self.hand_qpos[i], dtype=np.float64)
+        q = np.zeros(len(self.hands[i].actuated_joints))
+        q[:6] = default_wrist_pose(self.hands[i].side)
+        return np.clip(q, limits[:, 0], limits[:, 1])
+
     @property
     def control_dt(self) -> float:
         """Seconds per control step (``timestep * substeps``)."""

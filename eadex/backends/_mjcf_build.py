@@ -48,7 +48,7 @@ import numpy as np
 
 from eadex.hands.config import HandConfig
 from eadex.math3d import quat_normalize
-from eadex.scene import SceneSpec, default_wrist_pose
+from eadex.scene import SceneSpec
 
 HAND_FRICTION = (1.0, 0.005, 0.0001)
 GROUND_FRICTION = (1.0, 0.005, 0.0001)
@@ -107,15 +107,6 @@ def load_urdf_spec(path: Path) -> mujoco.MjSpec:
         return mujoco.MjSpec.from_string(text)
     except Exception as e:  # mujoco raises ValueError with the parser message
         raise ValueError(f"MuJoCo could not load URDF {path}: {e}") from e
-
-
-def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.ndarray) -> np.ndarray:
-    """Initial actuated-joint values of hand ``i`` (given, or default wrist + zero fingers clipped)."""
-    if spec.hand_qpos is not None:
-        return np.asarray(spec.hand_qpos[i], dtype=np.float64)
-    q = np.zeros(len(hand.actuated_joints))
-    q[:6] = default_wrist_pose(hand.side)
-    return np.clip(q, limits[:, 0], limits[:, 1])
 
 
 def _geom_bodies(s: mujoco.MjSpec, prefix: str) -> list[str]:
@@ -268,7 +259,7 @@ def _index(spec: SceneSpec, model: mujoco.MjModel, hand_links: tuple[str, ...]) 
     off = 0
     for i, hand in enumerate(spec.hands):
         lim = limits[off : off + len(hand.actuated_joints)]
-        q = _hand_initial_qpos(spec, hand, i, lim)
+        q = spec.initial_hand_qpos(i, lim)
         allj = hand.all_joints
         qall = dict(zip(hand.actuated_joints, q))
         for m in hand.mimic:

@@ -78,7 +78,7 @@ from eadex.backends.base import (
 )
 from eadex.hands.config import HandConfig
 from eadex.math3d import quat_conj, quat_mul, quat_normalize, quat_to_mat, wxyz_to_xyzw, xyzw_to_wxyz
-from eadex.scene import SceneSpec, default_wrist_pose
+from eadex.scene import SceneSpec
 
 #: |q̇| (rad/s or m/s) above which an env counts as exploded (same as the MuJoCo backend)
 MAX_QVEL = 1.0e3
@@ -397,7 +397,7 @@ class PybulletBackend:
             hand_links += [h.qualify(nm) for nm in hand.collision_links]
             for i, nm in ln:
                 add_frame(h.qualify(nm), body, i)
-            q = self._hand_initial_qpos(hi, h, np.asarray(lim))
+            q = self.spec.initial_hand_qpos(hi, np.asarray(lim))
             init_targets += list(q)
             self._init_hand_q.append(q)
 
@@ -454,14 +454,6 @@ class PybulletBackend:
         """The inertial frames of qualified links ``names``."""
         rows = [self._frame_row[n] for n in names]
         return _Frames(self._frames.com[rows], self._frames.quat[rows])
-
-    def _hand_initial_qpos(self, i: int, h: HandConfig, limits: np.ndarray) -> np.ndarray:
-        """Initial actuated values of hand ``i``: given, or default wrist + zero fingers clipped."""
-        if self.spec.hand_qpos is not None:
-            return np.asarray(self.spec.hand_qpos[i], dtype=np.float64)
-        q = np.zeros(len(h.actuated_joints))
-        q[:6] = default_wrist_pose(h.side)
-        return np.clip(q, limits[:, 0], limits[:, 1])
 
     def _initial_state(self) -> dict[str, np.ndarray]:
         """The spec's initial state of one env (mimic joints = mult · source + offset, zero velocity)."""

@@ -73,9 +73,8 @@ from eadex.backends.base import (
     checked_state,
     resolve_env_ids,
 )
-from eadex.hands.config import HandConfig
 from eadex.math3d import quat_to_mat
-from eadex.scene import SceneSpec, default_wrist_pose
+from eadex.scene import SceneSpec
 
 #: PhysX solver position / velocity iterations of every articulation
 SOLVER_ITERATIONS: tuple[int, int] = (12, 1)
@@ -124,15 +123,6 @@ class _Env:
     diverged: bool = False
     #: the state row last written by set_state (float64), returned by get_state until the next step
     written: SimState | None = None
-
-
-def _hand_initial_qpos(spec: SceneSpec, hand: HandConfig, i: int, limits: np.ndarray) -> np.ndarray:
-    """Initial actuated values of hand ``i``: given, or the default wrist and zero fingers (clipped)."""
-    if spec.hand_qpos is not None:
-        return np.asarray(spec.hand_qpos[i], dtype=np.float64)
-    q = np.zeros(len(hand.actuated_joints))
-    q[:6] = default_wrist_pose(hand.side)
-    return np.clip(q, limits[:, 0], limits[:, 1])
 
 
 @contextmanager
@@ -487,7 +477,7 @@ class SapienBackend:
         targets = np.zeros(len(self.actuated_joint_names))
         for h, hand in enumerate(spec.hands):
             a0, a1 = self._act_off[h], self._act_off[h + 1]
-            q = _hand_initial_qpos(spec, hand, h, self.actuated_limits[a0:a1])
+            q = spec.initial_hand_qpos(h, self.actuated_limits[a0:a1])
             targets[a0:a1] = q
             qall = dict(zip(hand.actuated_joints, q))
             for m in hand.mimic:
