@@ -92,6 +92,16 @@ def colorize(model: mujoco.MjModel, colors: SceneColors | None = None) -> mujoco
     return m
 
 
+def hide_hands(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of a (coloured) model with every robot-hand geom transparent: the human-only view."""
+    m = _copy_model(model)
+    for g in range(m.ngeom):
+        body = m.body(int(m.geom_bodyid[g])).name
+        if body.startswith(("left/", "right/")):
+            m.geom_rgba[g, 3] = 0.0
+    return m
+
+
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
     import copy
 
@@ -342,7 +352,7 @@ def _overlays(env: Any, src: Source, step: int, colors: SceneColors) -> tuple[li
     return spheres, capsules
 
 
-def _label(img: np.ndarray, lines: Sequence[str]) -> np.ndarray:
+def _label(img: np.ndarray, lines: Sequence[str], start: int = 0) -> np.ndarray:
     try:
         import cv2
     except ImportError:
@@ -350,7 +360,7 @@ def _label(img: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     out = np.ascontiguousarray(img)
     for i, text in enumerate(lines):
         (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
-        y = 20 + 18 * i
+        y = 20 + 18 * (i + start)
         cv2.rectangle(out, (4, y - th - 4), (12 + tw, y + 5), (30, 30, 30), -1)
         cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return out
@@ -422,11 +432,15 @@ def render(
     camera: Camera | None = None,
     snapshot: str | Path | None = "auto",
     colors: SceneColors | None = None,
+    layout: Literal["auto", "overlay", "side-by-side"] = "auto",
 ) -> RenderResult:
     """Render one episode of ``source`` (run folder, demo ``.npz``, ``hold:H:O``, ``builtin:H:O``) to ``out`` (MP4).
 
     One frame every ``every`` control steps (video at control rate / every fps), at most ``max_frames``.
-    ``snapshot="auto"`` also writes the middle frame as ``{out stem}.png`` (None: no snapshot)."""
+    ``snapshot="auto"`` also writes the middle frame as ``{out stem}.png`` (None: no snapshot).
+    ``layout``: ``"side-by-side"`` puts the retargeted robot hands (left panel) next to the human
+    skeleton / reference keypoints with the robot hidden (right panel); ``"overlay"`` draws both in
+    one view; ``"auto"`` = side by side for a demo with a human skeleton, overlay otherwise."""
     import torch
 
     from eadex.env import EaDexEnv
@@ -450,12 +464,16 @@ def render(
         mode=mode,
     )
     fr: FrameRenderer | None = None
+    fr_h: FrameRenderer | None = None
     try:
         mj_data = getattr(env.sim, "mj_data", None)
         if mj_data is None:
             raise RuntimeError(f"rendering needs the MuJoCo backend, got {type(env.sim).__name__}")
         datas = [mj_data(0)]
-        fr = FrameRenderer(colorize(env.sim.model, colors), width, height, camera)  # type: ignore[attr-defined]
+        coloured = colorize(env.sim.model, colors)  # type: ignore[attr-defined]
+        fr = FrameRenderer(coloured, width, height, camera)
+        side = layout == "side-by-side" or (layout == "auto" and bool(src.human) and src.policy is None)
+        fr_h = FrameRenderer(hide_hands(coloured), width, height, camera) if side else None
         act = src.policy(env) if src.policy is not None else None
         obs = env.reset()
         frames: list[np.ndarray] = []
@@ -465,7 +483,11 @@ def render(
 
         def grab(step: int) -> None:
             s, c = _overlays(env, src, step, colors)
-            img = fr.render(datas[0], s, c)  # type: ignore[union-attr]
+            if fr_h is not None:
+                robot = _label(fr.render(datas[0]), ["retargeted robot hands"], start=2)  # type: ignore[union-attr]
+                img = np.hstack([robot, _label(fr_h.render(datas[0], s, c), ["human hands + reference keypoints"])])
+            else:
+                img = fr.render(datas[0], s, c)  # type: ignore[union-attr]
             a = math.degrees(float(datas[0].qpos[env.sim.scene_index.hinge_qpos_adr]))  # type: ignore[attr-defined]
             frames.append(
                 _label(img, [f"{src.label} [{mode}]", f"t {step * env.spec.control_dt:5.2f} s  lid {a:5.1f} deg"])
@@ -486,8 +508,9 @@ def render(
                 break
     finally:
         env.close()
-        if fr is not None:
-            fr.close()
+        for r in (fr, fr_h):
+            if r is not None:
+                r.close()
     video, folder = write_video(frames, Path(out), fps)
     snap = None
     if snapshot is not None:

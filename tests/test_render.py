@@ -126,3 +126,17 @@ def test_render_hold_replay_to_mp4(tmp_path: Path, gl_ok: None) -> None:
     fr = _colour_fractions(frame)
     for name, frac in fr.items():
         assert frac > 0.003, f"{name} covers only {frac:.4f} of the frame: {fr}"
+
+
+def test_side_by_side_shows_robot_left_and_hides_it_right(tmp_path: Path, gl_ok: None) -> None:
+    out = tmp_path / "sbs.mp4"
+    cmd = [sys.executable, "-m", "eadex", "render", "hold:inspire:box", "-o", str(out), "--max-frames", "3",
+           "--width", "320", "--height", "240", "--layout", "side-by-side"]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
+    assert p.returncode == 0, p.stderr[-2000:]
+    frame = cv2.cvtColor(cv2.imread(str(tmp_path / "sbs.png")), cv2.COLOR_BGR2RGB)
+    assert frame.shape == (240, 640, 3)
+    left, right = _colour_fractions(frame[:, :320]), _colour_fractions(frame[:, 320:])
+    assert left["right_hand_green"] > 0.003 and left["left_hand_blue"] > 0.003, left
+    assert right["right_hand_green"] < 1e-4 and right["left_hand_blue"] < 1e-4, right  # robot hidden there
+    assert right["object_orange"] > 0.003, right  # ... but the object is shown

@@ -27,6 +27,7 @@ def _render(args: argparse.Namespace) -> int:
         max_frames=args.max_frames,
         camera=cam,
         snapshot=None if args.no_snapshot else "auto",
+        layout=args.layout,
     )
     where = res.video if res.video is not None else res.frames_dir
     print(
@@ -66,4 +67,10 @@ def register(sub: Any) -> None:
     p.add_argument("--azimuth", type=float, default=150.0, help="camera azimuth (deg)")
     p.add_argument("--elevation", type=float, default=-32.0, help="camera elevation (deg)")
     p.add_argument("--no-snapshot", action="store_true", help="do not write the middle frame as OUTPUT.png")
+    p.add_argument(
+        "--layout",
+        choices=["auto", "overlay", "side-by-side"],
+        default="auto",
+        help="robot hands and human skeleton side by side (auto: for demos with a human) or overlaid",
+    )
     p.set_defaults(func=_render)
