@@ -426,11 +426,12 @@ class EaDexEnv:
 
 
 def _mesh_vertices(path: object) -> np.ndarray:
-    """Vertices (V, 3) of a part mesh (for platform alignment and the on-platform test)."""
+    """Convex-hull vertices (V, 3) of a part mesh: its extreme points in any orientation, which is
+    all the platform alignment and the on-platform test need."""
     import trimesh
 
     mesh = trimesh.load(str(path), force="mesh")
-    return np.asarray(mesh.vertices, dtype=np.float64)  # type: ignore[attr-defined]
+    return np.asarray(mesh.convex_hull.vertices, dtype=np.float64)  # type: ignore[attr-defined]
 
 
 def _sanitize(state: SimState) -> SimState:
