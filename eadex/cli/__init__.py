@@ -13,16 +13,14 @@ _MODULES = ("info", "assets", "demo", "retarget", "train", "render")
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser."""
-    parser = argparse.ArgumentParser(prog="eadex", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="eadex",
+        description="EaDex: bimanual dexterous manipulation of articulated objects from cheap human "
+        "demonstrations, on MuJoCo, PyBullet and SAPIEN.",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _MODULES:
-        try:
-            mod = importlib.import_module(f"eadex.cli.{name}")
-        except ModuleNotFoundError as e:
-            if e.name == f"eadex.cli.{name}":
-                continue  # subcommand group not part of this build
-            raise
-        mod.register(sub)
+        importlib.import_module(f"eadex.cli.{name}").register(sub)
     return parser
 
 
