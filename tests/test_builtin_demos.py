@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -81,14 +80,22 @@ def test_noise_model_seeded_and_filled() -> None:
     assert np.array_equal(a.obj.arti, seq.obj.arti) and a.camera is not None
 
 
-def test_build_is_cached(cache: Path) -> None:
-    t0 = time.perf_counter()
+def test_build_is_cached(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    builds: list[tuple[str, str]] = []
+    real_build = builtin.build
+
+    def counting_build(hand: str, obj: str, check_penetration: bool = True) -> RetargetedDemo:
+        builds.append((hand, obj))
+        return real_build(hand, obj, check_penetration)
+
+    monkeypatch.setattr(builtin, "build", counting_build)
     demo = builtin.load("xhand", "waffleiron")
-    t_build = time.perf_counter() - t0
     assert builtin.cache_path("xhand", "waffleiron").is_file()
-    t0 = time.perf_counter()
     again = builtin.load("xhand", "waffleiron")
-    assert time.perf_counter() - t0 < max(0.5, t_build / 4)
+    assert len(builds) <= 1  # built at most once (zero if the session cache already had it) ...
+    builtin.cache_path("xhand", "waffleiron").write_bytes(b"corrupt")
+    rebuilt = builtin.load("xhand", "waffleiron")  # ... and rebuilt from an unreadable cache entry
+    assert builds[-1] == ("xhand", "waffleiron") and np.array_equal(rebuilt.qpos, demo.qpos)
     assert np.array_equal(demo.qpos, again.qpos) and again.meta["quality"] == demo.meta["quality"]
     q = demo.meta["quality"]
     for side in ("left", "right"):

@@ -69,7 +69,7 @@ def test_real_frames_residual_and_rate(shared: Path) -> None:
     mean_mm = 1000 * float(np.mean(errs))
     print(f"real frames: mean residual {mean_mm:.2f} mm, max {1000 * max(errs):.2f} mm, {fps:.0f} hands/s")
     assert mean_mm < 5.0
-    assert fps > 15.0  # one hand, loose floor for loaded CI machines; benchmarks/fit_rate.py measures two hands
+    # the rate is reported above, not asserted: benchmarks/fit_rate.py measures it (two hands, one core)
     # uncalibrated default anthropometry is worse but still sane
     res = HandFitter(SkeletonHand()).fit(kp[:20])
     assert 1000 * res.error_m.mean() < 15.0
