@@ -15,7 +15,8 @@ class RslRlVecEnv(VecEnv):
     """rsl-rl view of an EaDexEnv: observation group ``"policy"``, dones = terminated | truncated,
     ``extras["time_outs"]`` = truncated, ``extras["log"]`` = per-term reward means."""
 
-    def __init__(self, env: EaDexEnv) -> None:
+    def __init__(self, env: EaDexEnv, obs: torch.Tensor | None = None) -> None:
+        """Wrap ``env``; ``obs`` = its current observations if it was just reset, else it is reset here."""
         self.env = env
         self.num_envs = env.num_envs
         self.num_actions = env.action_dim
@@ -23,7 +24,7 @@ class RslRlVecEnv(VecEnv):
         self.episode_length_buf = torch.zeros(env.num_envs, dtype=torch.long)
         self.device = "cpu"
         self.cfg = {"hand": env.hand, "object": env.object_name, "backend": env.backend_name}
-        self._obs = env.reset()
+        self._obs = env.reset() if obs is None else obs
         #: info dict of the last step (reward terms, finished episodes)
         self.last_info: dict[str, Any] = {}
 
