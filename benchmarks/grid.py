@@ -201,21 +201,6 @@ def env_object(spec: RunSpec, out: Path) -> str:
     return str(folder.resolve())
 
 
-def _replay_baseline(spec: RunSpec, demo_path: Path | None, task: Any, out: Path) -> dict[str, float]:
-    """The Trainer's open-loop replay baseline (calibrates the annealing thresholds) for ``spec``."""
-    from eadex.demo.retargeted import RetargetedDemo
-    from eadex.env import EaDexEnv
-    from eadex.train import replay_baseline
-
-    demo = RetargetedDemo.load(demo_path) if demo_path else None
-    env = EaDexEnv(backend=spec.backend, hand=spec.hand, object=env_object(spec, out), demo=demo, num_envs=1,
-                   seed=spec.seed, config=task, mode="replay")  # fmt: skip
-    try:
-        return replay_baseline(env)
-    finally:
-        env.close()
-
-
 def _truncate_metrics(run_dir: Path, iteration: int) -> None:
     """Drop metrics.jsonl lines of epochs >= ``iteration`` (written after the checkpoint we resume from)."""
     p = run_dir / "metrics.jsonl"
@@ -244,13 +229,10 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
     try:
         from eadex.evaluate import evaluate_run
         from eadex.task import TaskConfig
-        from eadex.train import TrainConfig, Trainer, load_run_config
+        from eadex.train import TrainConfig, Trainer, load_run_config, measure_replay
 
         demo_path = demo_path_for(spec, out)
         task = TaskConfig()
-        replay = None
-        if spec.mode == "anneal" and spec.tau_k is None and spec.iterations < 60:
-            replay = _replay_baseline(spec, demo_path, task, out)
         cfg = TrainConfig(
             hand=spec.hand,
             object=env_object(spec, out),
@@ -259,10 +241,13 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
             iterations=spec.iterations,
             seed=spec.seed,
             task=task,
-            annealing=annealing_for(spec, task.rewards, replay),
             checkpoint_every=max(1, min(10, spec.iterations // 4)),
             demo_path=str(demo_path) if demo_path else None,
         )
+        replay = None
+        if spec.mode == "anneal" and spec.tau_k is None and spec.iterations < 60:
+            replay = measure_replay(cfg)
+        cfg = replace(cfg, annealing=annealing_for(spec, task.rewards, replay))
         run_dir = out / "runs" / spec.key
         resume = False
         if (run_dir / "checkpoints" / "latest.pt").is_file():

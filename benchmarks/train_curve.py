@@ -28,7 +28,6 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     """Train one (setting, seed) within the time budget; return its curve rows."""
     import torch
 
-    from eadex.env import EaDexEnv
     from eadex.evaluate import EVAL_INIT_NOISE, rollout_episodes
     from eadex.train import TrainConfig, Trainer
 
@@ -48,10 +47,11 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     run_dir = Path(args["out"]) / f"{'anneal' if args['anneal'] else 'fixed'}-s{args['seed']}"
     tr = Trainer(cfg, run_dir)
     # evaluation runs on its own envs so that it never disturbs the training episodes
-    eval_env = EaDexEnv(
-        backend=cfg.backend, hand=cfg.hand, object=cfg.object, num_envs=min(8, args["eval_episodes"]),
-        seed=10_000 + cfg.seed, config=replace(cfg.task, init_noise=EVAL_INIT_NOISE),
-    )  # fmt: skip
+    eval_env = cfg.make_env(
+        num_envs=min(8, args["eval_episodes"]),
+        seed=10_000 + cfg.seed,
+        task=replace(cfg.task, init_noise=EVAL_INIT_NOISE),
+    )
     rows: list[dict[str, Any]] = []
     budget = args["minutes"] * 60.0
     start = time.time()

@@ -113,14 +113,7 @@ def evaluate_run(
         cfg = replace(cfg, backend=backend)
     cfg = replace(cfg, task=replace(cfg.task, init_noise=max(cfg.task.init_noise, init_noise)))
     torch.manual_seed(seed)
-    demo = None
-    if cfg.demo_path:
-        from eadex.demo.retargeted import RetargetedDemo
-
-        demo = RetargetedDemo.load(cfg.demo_path)
-    env = EaDexEnv(
-        backend=cfg.backend, hand=cfg.hand, object=cfg.object, demo=demo, num_envs=num_envs, seed=seed, config=cfg.task
-    )
+    env = cfg.make_env(num_envs=num_envs, seed=seed)
     try:
         vec = RslRlVecEnv(env)
         ckpt = Path(checkpoint) if checkpoint else run_dir / "checkpoints" / "latest.pt"

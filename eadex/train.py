@@ -25,7 +25,7 @@ import torch
 from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
-from eadex.env import EaDexEnv
+from eadex.env import EaDexEnv, Mode
 from eadex.io import atomic_write_bytes, atomic_write_text
 from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer
 from eadex.rewards.config import RewardConfig
@@ -168,6 +168,39 @@ class TrainConfig:
         """The annealing config, defaulting to :func:`default_annealing`."""
         return self.annealing or default_annealing(self.task.rewards)
 
+    def make_env(
+        self,
+        num_envs: int | None = None,
+        seed: int | None = None,
+        mode: Mode = "train",
+        task: TaskConfig | None = None,
+    ) -> EaDexEnv:
+        """This run's :class:`EaDexEnv` (its demo file, or the built-in demo); arguments override the run's."""
+        demo = None
+        if self.demo_path:
+            from eadex.demo.retargeted import RetargetedDemo
+
+            demo = RetargetedDemo.load(self.demo_path)
+        return EaDexEnv(
+            backend=self.backend,
+            hand=self.hand,
+            object=self.object,
+            demo=demo,
+            num_envs=self.num_envs if num_envs is None else num_envs,
+            seed=self.seed if seed is None else seed,
+            config=task or self.task,
+            mode=mode,
+        )
+
+
+def measure_replay(cfg: TrainConfig) -> dict[str, float]:
+    """:func:`replay_baseline` of one env of run ``cfg`` on its backend."""
+    env = cfg.make_env(num_envs=1, mode="replay")
+    try:
+        return replay_baseline(env)
+    finally:
+        env.close()
+
 
 def to_jsonable(obj: Any) -> Any:
     """Dataclasses/tuples/paths -> JSON types."""
@@ -238,36 +271,17 @@ class Trainer:
         self.ckpt_dir = self.run_dir / "checkpoints"
         _seed_everything(cfg.seed)
         torch.set_num_threads(1)
-        demo = None
-        if cfg.demo_path:
-            from eadex.demo.retargeted import RetargetedDemo
-
-            demo = RetargetedDemo.load(cfg.demo_path)
-        self.env = EaDexEnv(
-            backend=cfg.backend,
-            hand=cfg.hand,
-            object=cfg.object,
-            demo=demo,
-            num_envs=cfg.num_envs,
-            seed=cfg.seed,
-            config=cfg.task,
-        )
+        self.env = cfg.make_env()
         if cfg.annealing is None and resume:  # the run's calibrated thresholds
             cfg = replace(cfg, annealing=load_run_config(run_dir).annealing)
             self.cfg = cfg
         if cfg.annealing is None and not resume:
             # calibrate the annealing thresholds on this backend and record them in config.json
-            replay_env = EaDexEnv(
-                backend=cfg.backend, hand=cfg.hand, object=cfg.object, demo=demo, num_envs=1, seed=cfg.seed,
-                config=cfg.task, mode="replay",
-            )  # fmt: skip
-            self.replay = replay_baseline(replay_env)
-            replay_env.close()
+            self.replay = measure_replay(cfg)
             cfg = replace(cfg, annealing=calibrated_annealing(cfg.task.rewards, self.replay))
             self.cfg = cfg
-        self.vec = RslRlVecEnv(self.env)
-        if not resume:  # out-of-phase episodes: the batch (and the annealer's signal) covers the whole demo
-            self.vec._obs = self.env.reset_staggered()
+        # a new run starts with out-of-phase episodes: the batch (and the annealer's signal) covers the whole demo
+        self.vec = RslRlVecEnv(self.env, None if resume else self.env.reset_staggered())
         self.train_cfg = cfg.ppo.rsl_rl_cfg()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the model architectures
             self.alg: PPO = PPO.construct_algorithm(self.vec.get_observations(), self.vec, self.train_cfg, "cpu")
@@ -441,4 +455,4 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
     return config_from_json(json.loads(p.read_text()))
 
 
-__all__ = ["PPOConfig", "TrainConfig", "Trainer", "default_annealing", "load_run_config"]
+__all__ = ["PPOConfig", "TrainConfig", "Trainer", "default_annealing", "load_run_config", "measure_replay"]
