@@ -27,10 +27,10 @@ import torch
 from eadex import backends
 from eadex.backends.base import SimBackend, SimState
 from eadex.demo.retargeted import RetargetedDemo
-from eadex.math3d import transform_points
+from eadex.math3d import rpy_to_quat, transform_points
 from eadex.rewards import terms as R
 from eadex.scene import SceneSpec, make_scene
-from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo, rpy_quat
+from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo
 
 Mode = Literal["train", "replay"]
 
@@ -378,10 +378,10 @@ class EaDexEnv:
             kp_w, wr_w = 0.0, 1.0
         r_imi = R.imitation_reward(
             t(wp),
-            t(rpy_quat(wr)),
+            t(rpy_to_quat(wr)),
             t(kp),
             t(rwp),
-            t(rpy_quat(rwr)),
+            t(rpy_to_quat(rwr)),
             t(ref_kp),
             rc.imi_kp_coef,
             rc.imi_wrist_rot_coef,

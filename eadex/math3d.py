@@ -86,6 +86,19 @@ def rpy_to_mat(rpy: np.ndarray) -> np.ndarray:
     return Rotation.from_euler("XYZ", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
 
 
+def rpy_to_quat(rpy: np.ndarray) -> np.ndarray:
+    """Wrist-joint angles (..., 3) -> wxyz of Rx(roll) ⊗ Ry(pitch) ⊗ Rz(yaw): :func:`rpy_to_mat` as a
+    quaternion (sign not canonicalised)."""
+    rpy = np.asarray(rpy, dtype=np.float64)
+    h = rpy / 2.0
+    c, s = np.cos(h), np.sin(h)
+    zeros = np.zeros_like(c[..., 0])
+    qx = np.stack([c[..., 0], s[..., 0], zeros, zeros], -1)
+    qy = np.stack([c[..., 1], zeros, s[..., 1], zeros], -1)
+    qz = np.stack([c[..., 2], zeros, zeros, s[..., 2]], -1)
+    return quat_mul(quat_mul(qx, qy), qz)
+
+
 def mat_to_rpy(m: np.ndarray) -> np.ndarray:
     """Inverse of :func:`rpy_to_mat` (intrinsic X-Y-Z angles)."""
     m = np.asarray(m, dtype=np.float64)

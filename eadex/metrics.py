@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eadex.math3d import axis_angle_to_quat, quat_mul, quat_to_mat
+from eadex.demo.contacts import part_frames
 from eadex.objects.config import ObjectConfig
 
 #: ADD thresholds (m) of the ADD-AUC metric (DexMachina: 1 cm … 9 cm) and of the 3 cm-capped variant.
@@ -12,25 +12,13 @@ ADD_THRESHOLDS = np.linspace(0.01, 0.09, 9)
 ADD3_THRESHOLDS = np.linspace(0.01, 0.03, 3)
 
 
-def top_pose(
-    obj: ObjectConfig, bottom_pos: np.ndarray, bottom_quat: np.ndarray, angle: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """World pose of the ``top`` part from the bottom pose (..., 3), (..., 4) and hinge angle (...)."""
-    axis = np.asarray(obj.hinge_axis, dtype=np.float64)
-    axis = axis / np.linalg.norm(axis)
-    origin = np.asarray(obj.hinge_origin, dtype=np.float64)
-    q_rel = axis_angle_to_quat(np.asarray(angle)[..., None] * axis)
-    # URDF: T_top = T_bottom · Trans(hinge_origin) · Rot(axis, angle)
-    pos = np.asarray(bottom_pos) + np.einsum("...ij,j->...i", quat_to_mat(bottom_quat), origin)
-    return pos, quat_mul(bottom_quat, q_rel)
-
-
 def add_per_frame(
-    points: np.ndarray, pos_a: np.ndarray, quat_a: np.ndarray, pos_b: np.ndarray, quat_b: np.ndarray
+    points: np.ndarray, rot_a: np.ndarray, pos_a: np.ndarray, rot_b: np.ndarray, pos_b: np.ndarray
 ) -> np.ndarray:
-    """Mean distance (m) between ``points`` (P, 3) posed by pose a and by pose b, per frame (T,)."""
-    pa = np.einsum("tij,pj->tpi", quat_to_mat(quat_a), points) + pos_a[:, None]
-    pb = np.einsum("tij,pj->tpi", quat_to_mat(quat_b), points) + pos_b[:, None]
+    """Mean distance (m) between ``points`` (P, 3) posed by (rot_a (T, 3, 3), pos_a (T, 3)) and by pose b,
+    per frame (T,)."""
+    pa = np.einsum("tij,pj->tpi", rot_a, points) + pos_a[:, None]
+    pb = np.einsum("tij,pj->tpi", rot_b, points) + pos_b[:, None]
     return np.linalg.norm(pa - pb, axis=-1).mean(axis=-1)
 
 
@@ -53,13 +41,11 @@ def add_auc(
     ``part_points`` = (bottom, top) sample points in part frames; ``sim`` and ``demo`` =
     (bottom_pos (T,3), bottom_quat (T,4), angle (T,)).
     """
+    fa = part_frames(*sim, obj.hinge_axis, obj.hinge_origin)
+    fb = part_frames(*demo, obj.hinge_axis, obj.hinge_origin)
     out_full, out_3 = [], []
-    poses = []
-    for pos, quat, ang in (sim, demo):
-        poses.append(((pos, quat), top_pose(obj, pos, quat, ang)))
     for k, pts in enumerate(part_points):
-        (pa, qa), (pb, qb) = poses[0][k], poses[1][k]
-        add = add_per_frame(pts, pa, qa, pb, qb)
+        add = add_per_frame(pts, fa.rot[:, k], fa.pos[:, k], fb.rot[:, k], fb.pos[:, k])
         out_full.append(auc(add, ADD_THRESHOLDS))
         out_3.append(auc(add, ADD3_THRESHOLDS))
     return {"add_auc": float(np.mean(out_full)), "add_auc3": float(np.mean(out_3))}

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from eadex.demo.retargeted import RetargetedDemo
-from eadex.math3d import quat_mul, quat_normalize, transform_points
+from eadex.math3d import quat_normalize, transform_points
 from eadex.rewards.config import RewardConfig
 from eadex.scene import PlatformSpec
 
@@ -192,18 +192,6 @@ class ActionMap:
         absolute = 2.0 * (targets - self.lower) / span - 1.0
         res = (targets - ref) / np.where(self.scale > 0, self.scale, 1.0)
         return np.clip(np.where(self.residual, res, absolute), -1.0, 1.0)
-
-
-def rpy_quat(rpy: np.ndarray) -> np.ndarray:
-    """wxyz of the wrist joint chain Rx(roll) Ry(pitch) Rz(yaw) for (..., 3) angles."""
-    rpy = np.asarray(rpy, dtype=np.float64)
-    h = rpy / 2.0
-    c, s = np.cos(h), np.sin(h)
-    zeros = np.zeros_like(c[..., 0])
-    qx = np.stack([c[..., 0], s[..., 0], zeros, zeros], -1)
-    qy = np.stack([c[..., 1], zeros, s[..., 1], zeros], -1)
-    qz = np.stack([c[..., 2], zeros, zeros, s[..., 2]], -1)
-    return quat_mul(quat_mul(qx, qy), qz)
 
 
 def hold_demo(
