@@ -53,6 +53,21 @@ COLUMNS = (
     "error",
 )
 
+#: the Markdown table's columns (a subset of COLUMNS) and their headings
+MD_HEADS = {
+    "backend": "backend",
+    "num_envs": "envs",
+    "env_sps": "env steps/s",
+    "backend_sps": "backend steps/s",
+    "raw_sps": "raw steps/s",
+    "raw_threaded_sps": "raw threaded steps/s",
+    "env_over_raw": "env / raw",
+    "backend_over_raw": "backend / raw",
+    "env_over_backend": "env / backend",
+    "build_s": "build (s)",
+    "peak_rss_mb": "peak RSS (MB)",
+}
+
 
 def timed(fn: Callable[[], None], min_time: float, warmup: int = 3, min_iters: int = 5) -> tuple[float, int]:
     """Call ``fn`` ``warmup`` times, then until ``min_time`` s passed (>= ``min_iters`` calls); (seconds, calls)."""
@@ -203,32 +218,8 @@ def write_report(
 ) -> Path:
     """``throughput.csv`` + ``throughput.md`` in ``out``."""
     C.write_csv(out / "throughput.csv", rows, COLUMNS)
-    cols = [
-        "backend",
-        "num_envs",
-        "env_sps",
-        "backend_sps",
-        "raw_sps",
-        "raw_threaded_sps",
-        "env_over_raw",
-        "backend_over_raw",
-        "env_over_backend",
-        "build_s",
-        "peak_rss_mb",
-    ]
-    heads = [
-        "backend",
-        "envs",
-        "env steps/s",
-        "backend steps/s",
-        "raw steps/s",
-        "raw threaded steps/s",
-        "env / raw",
-        "backend / raw",
-        "env / backend",
-        "build (s)",
-        "peak RSS (MB)",
-    ]
+    cols = list(MD_HEADS)
+    heads = list(MD_HEADS.values())
     md = [
         "# Throughput: EaDexEnv vs backend vs raw engine\n",
         f"Scene: {args.hand} × {args.object} (both hands), demo `{args.demo}`, zero actions; "

@@ -12,12 +12,13 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 import trimesh
+from backend_helpers import require_backend, scene
 from contract_tolerances import TOLERANCES
 
 from eadex.backends import backend_class
 from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
 from eadex.math3d import transform_points
-from eadex.scene import SceneSpec, default_wrist_pose, make_scene
+from eadex.scene import default_wrist_pose
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
 HANDS = ("allegro", "inspire", "xhand")
@@ -36,27 +37,11 @@ STATE_FIELDS = (
 Maker = Callable[..., SimBackend]
 
 
-def scene(hand: str = "allegro", obj: str = "box", **overrides: object) -> SceneSpec:
-    """A built-in scene, or skip when its assets are not there yet."""
-    try:
-        spec = make_scene(hand, obj, ("left", "right"), **overrides)
-    except (FileNotFoundError, KeyError, ImportError, ModuleNotFoundError) as e:
-        pytest.skip(f"built-in assets for {hand}/{obj} unavailable: {e}")
-    missing = [str(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf] if not p.is_file()]
-    if missing:
-        pytest.skip(f"asset files missing: {missing}")
-    return spec
-
-
 @pytest.fixture(params=BACKENDS)
 def backend_name(request: pytest.FixtureRequest) -> str:
     """A backend name whose implementation imports (skip otherwise)."""
-    name = request.param
-    try:
-        backend_class(name)
-    except Exception as e:  # missing simulator or implementation module
-        pytest.skip(f"backend {name!r} unavailable: {type(e).__name__}: {e}")
-    return name
+    require_backend(request.param)
+    return str(request.param)
 
 
 @pytest.fixture

@@ -22,12 +22,13 @@ import numpy as np
 import pytest
 import trimesh
 import yourdfpy
+from backend_helpers import require_backend, scene
 
 from eadex.backends import backend_class
 from eadex.backends.base import SimBackend, SimState
 from eadex.hands.config import HandConfig
 from eadex.math3d import mat_to_quat, quat_angle, transform_points
-from eadex.scene import SceneSpec, make_scene
+from eadex.scene import SceneSpec
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
 HANDS = ("allegro", "inspire", "xhand")
@@ -45,30 +46,10 @@ FORCE_PRESENT = 0.01  # N: ... must be at least this strong on every other
 
 
 # ---------------------------------------------------------------------------------- fixtures
-def scene(hand: str = "allegro", obj: str = "box", **overrides: object) -> SceneSpec:
-    """A built-in bimanual scene, or skip when its assets are not there."""
-    try:
-        spec = make_scene(hand, obj, ("left", "right"), **overrides)
-    except (FileNotFoundError, KeyError, ImportError, ModuleNotFoundError) as e:
-        pytest.skip(f"built-in assets for {hand}/{obj} unavailable: {e}")
-    missing = [str(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf] if not p.is_file()]
-    if missing:
-        pytest.skip(f"asset files missing: {missing}")
-    return spec
-
-
-def require(name: str) -> None:
-    """Skip unless backend ``name`` imports."""
-    try:
-        backend_class(name)
-    except Exception as e:  # missing simulator or implementation module
-        pytest.skip(f"backend {name!r} unavailable: {type(e).__name__}: {e}")
-
-
 @pytest.fixture(params=BACKENDS)
 def backend_name(request: pytest.FixtureRequest) -> str:
     """A backend name whose implementation imports (skip otherwise)."""
-    require(request.param)
+    require_backend(request.param)
     return str(request.param)
 
 
@@ -273,7 +254,7 @@ def reference_step_responses(hand: str) -> dict[str, float]:
 @pytest.mark.parametrize("hand", HANDS)
 def test_pd_step_response_matches_mujoco(backend_name: str, hand: str) -> None:
     """Finger, wrist-yaw and wrist-z target steps: 10-90 % rise time within 20 % of MuJoCo's."""
-    require(REFERENCE)
+    require_backend(REFERENCE)
     ref = reference_step_responses(hand)
     got = step_responses(backend_name, hand)
     for jn, t in got.items():
@@ -304,7 +285,7 @@ def reference_resting_pose(obj: str) -> SimState:
 @pytest.mark.parametrize("obj", OBJECTS)
 def test_resting_pose_matches_mujoco(backend_name: str, obj: str) -> None:
     """Each object settles on the platform (at rest, upright) where MuJoCo's does: 2 mm, 0.01 rad."""
-    require(REFERENCE)
+    require_backend(REFERENCE)
     spec = scene("allegro", obj)
     ref = reference_resting_pose(obj)
     s = resting_pose(backend_name, obj)
@@ -429,8 +410,8 @@ def test_contact_attribution_matches_mujoco(backend: str, hand: str) -> None:
     """Both index fingertips pressed on the lid: every (body, target) pair above 0.5 N on one
     backend is above 0.01 N on MuJoCo and vice versa; MuJoCo's clear pairs are the expected ones
     (one index link per hand vs the lid, the lid vs the hand, the bottom vs the platform)."""
-    require(backend)
-    require(REFERENCE)
+    require_backend(backend)
+    require_backend(REFERENCE)
     ref = reference_press_forces(hand)
     got = press_forces(backend, hand)
     spec = scene(hand, "box")

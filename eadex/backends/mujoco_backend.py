@@ -105,9 +105,6 @@ class MujocoBackend:
         if self._closed:
             raise RuntimeError("MujocoBackend is closed")
 
-    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
-        return resolve_env_ids(env_ids, self.num_envs)
-
     # ------------------------------------------------------------------ state
     def get_state(self) -> SimState:
         """Current state of every env (copies; object angular velocity in the world frame)."""
@@ -138,7 +135,7 @@ class MujocoBackend:
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default), reset solver history, run ``mj_forward``."""
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
         st = checked_state(state, k, j)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
@@ -172,7 +169,7 @@ class MujocoBackend:
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints follow by equality."""
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         aid = self._b.actuator_ids
         for r, i in enumerate(ids):

@@ -489,9 +489,6 @@ class PybulletBackend:
         if self._closed:
             raise RuntimeError("PybulletBackend is closed")
 
-    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
-        return resolve_env_ids(env_ids, self.num_envs)
-
     def _hand_q(self, c: int, hand: _Hand) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) of a hand's DoFs in PyBullet DoF order."""
         js = p.getJointStates(hand.body, hand.dof_joints, physicsClientId=c)
@@ -552,7 +549,7 @@ class PybulletBackend:
         targets. Until the next ``step`` the env's :meth:`contacts` are zero.
         """
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
         st = checked_state(state, k, j, finite=True, quat_tol=1e-6)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
@@ -594,7 +591,7 @@ class PybulletBackend:
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order (not clipped); mimic joints follow."""
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._targets[ids] = t
 

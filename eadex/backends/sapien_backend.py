@@ -512,9 +512,6 @@ class SapienBackend:
         if self._closed:
             raise RuntimeError("SapienBackend is closed")
 
-    def _env_ids(self, env_ids: np.ndarray | None) -> np.ndarray:
-        return resolve_env_ids(env_ids, self.num_envs)
-
     # ------------------------------------------------------------------ state
     def get_state(self) -> SimState:
         """Current state of every env (copies; object linear velocity of the bottom frame origin)."""
@@ -561,7 +558,7 @@ class SapienBackend:
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default); keeps PD targets, clears divergence and contacts."""
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
         st = checked_state(state, k, j, finite=True, quat_tol=1e-3)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
@@ -605,7 +602,7 @@ class SapienBackend:
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints get coupled targets."""
         self._check_open()
-        ids = self._env_ids(env_ids)
+        ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         for r, i in enumerate(ids):
             env = self._envs[i]
