@@ -16,10 +16,10 @@ trap 'rm -rf "$TMP"' EXIT
 V="$TMP/venv/bin/python"
 $V -m pip install -q --upgrade pip
 $V -m pip install -q "torch==2.13.0"     # CPU build first (see setup.sh)
-$V -m pip install -q -e ".[dev,capture,sweep]" "$@"
+$V -m pip install -q -e ".[dev,capture,sweep,warp]" "$@"
 $V -m pip check
 {
-  echo "# EaDex lock: every package of 'pip install -e .[dev,capture,sweep]' at the version CI tests."
+  echo "# EaDex lock: every package of 'pip install -e .[dev,capture,sweep,warp]' at the version CI tests."
   echo "# CPython 3.11, Linux x86_64. Written by scripts/lock.sh on $(date -u +%Y-%m-%d); edit only through it."
   echo "# torch is the CPU build (scripts/setup.sh installs it first)."
   echo "pip==$($V -m pip --version | awk '{print $2}')"
