@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from eadex.demo.constants import mano_to_mediapipe
 from eadex.demo.frames import Intrinsics
-from eadex.demo.lift import backproject, lift_hand, project, robust_depth
+from eadex.demo.lift import KEYPOINT_RADIUS_M, backproject, lift_hand, project, robust_depth
 from eadex.demo.skeleton import SkeletonHand
 
 K = Intrinsics(fx=610.0, fy=605.0, cx=322.0, cy=241.0, width=640, height=480)
@@ -91,3 +91,29 @@ def test_lift_without_wrist_depth() -> None:
     kp, px, world, depth = synthetic_view(0)
     depth[:] = 0.0
     assert lift_hand(px, world, depth, K) is None
+
+
+def test_surface_lift_removes_the_skin_and_forearm_bias() -> None:
+    """The depth at the wrist pixel is the forearm's skin (here 3 cm in front of the joint) and every
+    landmark's depth its skin (the model's radius in front): "rays" inherits the wrist pixel's bias,
+    "surface" (votes of all landmarks) does not."""
+    err: dict[str, list[float]] = {"rays": [], "surface": []}
+    vv, uu = np.mgrid[0:480, 0:640]
+    for seed in range(20):
+        kp, px, world, depth = synthetic_view(seed)
+        rng = np.random.default_rng(100 + seed)
+        depth = np.full((480, 640), 1.2, np.float32)
+        for i in np.argsort(-kp[:, 2]):
+            c = project(kp[i], K)
+            front = 0.03 if i == 0 else KEYPOINT_RADIUS_M[i]
+            m = (uu - c[0]) ** 2 + (vv - c[1]) ** 2 < (0.009 * K.fx / kp[i, 2]) ** 2
+            depth[m] = np.minimum(depth[m], kp[i, 2] - front)
+        depth += rng.normal(scale=0.002, size=depth.shape).astype(np.float32)
+        for method in err:
+            h = lift_hand(px, world, depth, K, method=method)  # type: ignore[arg-type]
+            assert h is not None
+            err[method].append(float(np.linalg.norm(h.keypoints[0] - kp[0])))
+    mm = {m: 1000 * float(np.median(e)) for m, e in err.items()}
+    print(f"lift: median wrist error, rays {mm['rays']:.1f} mm, surface {mm['surface']:.1f} mm")
+    assert mm["rays"] > 20.0  # the forearm bias
+    assert mm["surface"] < 8.0

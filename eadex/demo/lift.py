@@ -9,9 +9,19 @@ rotated into the camera frame and anchored at the wrist. The rotation is estimat
   detected 2D landmarks — orthogonal iteration (Lu, Hager & Mjolsness 2000) about the fixed wrist:
   alternate projecting each point onto its pixel ray and a Kabsch fit; needs only wrist depth;
 * ``"kabsch"``: Kabsch of the world landmarks onto depth-back-projected landmarks where depth is
-  valid (≥ 4 points), which suffers from finger-surface offsets and self-occlusion in depth.
+  valid (≥ 4 points), which suffers from finger-surface offsets and self-occlusion in depth;
+* ``"surface"``: "rays", then the hand's distance along the wrist ray is re-estimated from the
+  depth at *every* landmark (:func:`surface_wrist_depth`): a depth camera sees the skin, not the
+  joint centre, and around the wrist pixel it sees the forearm (2.5–6 cm in front of the joint when
+  the forearm points at the camera). Each landmark's depth plus the hand model's radius at that
+  joint (the capsule radii of :mod:`eadex.demo.contacts`: palm 12 mm, phalanges 10/9/8 mm) minus
+  its depth offset from the wrist in the rotated skeleton votes for the wrist depth; the estimate
+  is the trimmed median of the votes (occluded landmarks vote too near, flying pixels too far).
+  Then the rotation is solved again about the new wrist (twice).
 
-On synthetic views (tests/test_demo_lift.py) "rays" gives the lower rotation/keypoint error.
+On synthetic views (tests/test_demo_lift.py) "rays" gives a lower rotation/keypoint error than
+"kabsch"; on the modelled D435 captures (``benchmarks/capture_error.py``) "surface" removes most
+of the wrist bias that "rays" has (the ``floor`` column).
 Camera frame: x right, y down, z forward (OpenCV / RealSense).
 """
 
@@ -22,8 +32,13 @@ from typing import Literal
 
 import numpy as np
 
+from eadex.demo.contacts import PALM_RADIUS, PHALANX_RADII
 from eadex.demo.frames import Intrinsics
 from eadex.demo.skeleton import kabsch
+
+#: (21,) hand-model radius (m) at each MediaPipe landmark (thickest capsule ending there): the depth
+#: between the skin a camera sees and the joint centre; the wrist's (0) is unused (forearm surface).
+KEYPOINT_RADIUS_M: np.ndarray = np.array([0.0] + [PALM_RADIUS, *PHALANX_RADII] * 5)
 
 
 def backproject(u: np.ndarray | float, v: np.ndarray | float, z: np.ndarray | float, k: Intrinsics) -> np.ndarray:
@@ -129,7 +144,7 @@ def lift_hand(
     world: np.ndarray,
     depth: np.ndarray,
     k: Intrinsics,
-    method: Literal["rays", "kabsch"] = "rays",
+    method: Literal["rays", "kabsch", "surface"] = "rays",
     radius: int = 5,
 ) -> Hand3D | None:
     """3D keypoints from 2D landmarks (21, 2) px + world landmarks (21, 3) m + depth; None without wrist depth."""
@@ -143,10 +158,43 @@ def lift_hand(
     r = None
     if method == "kabsch":
         r = rotation_from_depth(world, pixels, depth, k)
-    elif method != "rays":
-        raise ValueError(f"method must be 'rays' or 'kabsch', got {method!r}")
+    elif method not in ("rays", "surface"):
+        raise ValueError(f"method must be 'rays', 'kabsch' or 'surface', got {method!r}")
     if r is None:
         r = rotation_from_rays(world, pixels, wrist, k)
+    if method == "surface":
+        for _ in range(2):
+            zs = surface_wrist_depth(world, pixels, depth, r)
+            if zs is None:
+                break
+            z = zs
+            wrist = backproject(pixels[0, 0], pixels[0, 1], z, k)
+            r = rotation_from_rays(world, pixels, wrist, k)
     kp = wrist + (world - world[0]) @ r.T
     err = float(np.linalg.norm(project(kp, k) - pixels, axis=1).mean())
     return Hand3D(keypoints=kp, wrist_depth=z, rotation=r, reprojection_px=err, method=method)
+
+
+def surface_wrist_depth(
+    world: np.ndarray, pixels: np.ndarray, depth: np.ndarray, r: np.ndarray, min_votes: int = 4
+) -> float | None:
+    """Wrist depth (m) from the depth seen at landmarks 1–20 (``"surface"`` lifting, module docstring).
+
+    Landmark i votes ``depth_i + KEYPOINT_RADIUS_M[i] − (R (world_i − world_0))_z``; the result is
+    the median of the votes after a 3-MAD trim (at least ±1 cm kept). None with fewer than
+    ``min_votes`` votes. (Tried on the modelled captures of benchmarks/capture_error.py, box, seed 0:
+    the trimmed median gives a wrist error of 18/15 mm (right/left), the upper mode of the votes
+    23/13 mm, palm landmarks only 18/14 mm with larger fingertip errors; "rays" 25/20 mm.)
+    """
+    dz = ((world - world[0]) @ r.T)[:, 2]
+    votes = []
+    for i in range(1, 21):
+        zi = robust_depth(depth, pixels[i, 0], pixels[i, 1], radius=2)
+        if zi is not None:
+            votes.append(zi + KEYPOINT_RADIUS_M[i] - dz[i])
+    if len(votes) < min_votes:
+        return None
+    v = np.asarray(votes)
+    med = np.median(v)
+    mad = 1.4826 * np.median(np.abs(v - med))
+    return float(np.median(v[np.abs(v - med) <= max(3.0 * mad, 0.01)]))

@@ -158,7 +158,7 @@ def record_session(
     detector: Any,
     name: str = "take_01",
     on_frame: Callable[[np.ndarray], None] | None = None,
-    lift_method: str = "rays",
+    lift_method: str = "surface",
     meta: dict[str, Any] | None = None,
 ) -> TakeResult:
     """Run one take over ``frames`` (one per trajectory step), fit both hands and save it in ARCTIC format.

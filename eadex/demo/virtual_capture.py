@@ -60,7 +60,7 @@ class CaptureParams:
     depth_lag_frames: float = 0.5
     calib_rot_deg: float = 0.5
     calib_trans_m: float = 0.003
-    lift_method: str = "rays"
+    lift_method: str = "surface"
     patch_radius: int = 6
     smooth_sigma: float = 2.0
 
@@ -140,7 +140,7 @@ def _depth_frames(
     """RGB-D frames of the take: black colour (the detections are simulated), rendered depth.
 
     Depth is rendered where the pipeline reads it: around each detected wrist (``"rays"`` lifting
-    reads only the wrist depth), or around every landmark for ``"kabsch"``.
+    reads only the wrist depth), or around every landmark for ``"kabsch"`` and ``"surface"``.
     """
     n = len(sim.frames)
     s = np.arange(n) - c.lag_frames
@@ -150,7 +150,7 @@ def _depth_frames(
     k = cam.intrinsics()
     for t in range(n):
         scene = frame_scene(cam, {side: kp_d[side][t] for side in SIDES}, None if v_d is None else v_d[t], geometry)
-        centres = [d.landmarks_px if lift_method == "kabsch" else d.landmarks_px[:1] for d in sim.frames[t]]
+        centres = [d.landmarks_px if lift_method != "rays" else d.landmarks_px[:1] for d in sim.frames[t]]
         rng = np.random.default_rng([seed, 2, t])
         depth = render_depth(
             cam, scene, np.concatenate(centres) if centres else np.zeros((0, 2)), rng, radius, c.registration_px
