@@ -5,7 +5,9 @@ Every result holds ``success_rate`` with its Wilson 95 % interval ``success_ci95
 ``episodes``, the per-episode ``final_angle_deg`` list, and ADD-AUC / ADD-AUC3 against the demo's
 object trajectory (displaced with each episode's object placement) over the episode's full demo
 horizon (:mod:`eadex.metrics`). Episodes differ through the env's seeded reset randomisation
-(object placement, start pose); ``seed`` picks the evaluation's draws.
+(object placement, start pose); ``seed`` picks the evaluation's draws. With ``video`` the first
+evaluated episode(s) are also filmed as H.264 MP4 (:class:`eadex.recorder.EpisodeRecorder`; it only
+watches, so the numbers are those of the same evaluation without video).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from eadex import rsl_rl_compat
 from eadex.checkpoints import CheckpointError, CheckpointStore, load_checkpoint
 from eadex.env import EaDexEnv
 from eadex.metrics import add_auc, sample_part_points
-from eadex.rollout import EpisodeResult, rollout, summarize
+from eadex.rollout import EpisodeResult, StepHook, rollout, summarize
 from eadex.stats import success_summary
 from eadex.train import TrainConfig, load_run_config
 from eadex.vecenv import RslRlVecEnv
@@ -63,13 +65,19 @@ BASELINES = ("zero", "replay")
 
 
 def rollout_episodes(
-    env: EaDexEnv, act: Any, episodes: int, compute_add: bool = False, max_steps: int | None = None
+    env: EaDexEnv,
+    act: Any,
+    episodes: int,
+    compute_add: bool = False,
+    max_steps: int | None = None,
+    on_step: StepHook | None = None,
 ) -> dict[str, Any]:
     """Run ``act(obs) -> actions`` until ``episodes`` episodes have finished (:func:`eadex.rollout.rollout`;
     RolloutBudgetError when ``max_steps`` ends first) and aggregate them (module docstring): success
     rate and Wilson interval, per-episode final angles (deg) and their mean, mean length (control
-    steps), diverged count, and with ``compute_add`` the mean ADD-AUC and ADD-AUC3."""
-    results = rollout(env, act, episodes, max_steps=max_steps, trajectories=compute_add)
+    steps), diverged count, and with ``compute_add`` the mean ADD-AUC and ADD-AUC3. ``on_step``:
+    :func:`~eadex.rollout.rollout`'s per-step hook (e.g. an :class:`~eadex.recorder.EpisodeRecorder`)."""
+    results = rollout(env, act, episodes, max_steps=max_steps, trajectories=compute_add, on_step=on_step)
     s = summarize(results)
     out: dict[str, Any] = {
         **success_summary([r.success for r in results]),
@@ -104,19 +112,38 @@ def _sim_and_reference(env: EaDexEnv, r: EpisodeResult) -> tuple[Pose3, Pose3]:
     return (tr.pos, tr.quat, tr.angle), ref
 
 
-def _evaluate(cfg: TrainConfig, policy: str, act: Any, episodes: int, num_envs: int, seed: int) -> dict[str, Any]:
+def _evaluate(
+    cfg: TrainConfig,
+    policy: str,
+    act: Any,
+    episodes: int,
+    num_envs: int,
+    seed: int,
+    video: str | Path | None = None,
+    video_episodes: int = 1,
+) -> dict[str, Any]:
     torch.manual_seed(seed)
     env = cfg.make_env(num_envs=num_envs, seed=seed, mode="replay" if policy == "replay" else "train")
+    rec = None
     try:
+        if video is not None:  # film the first episode of envs 0 .. video_episodes - 1
+            from eadex.recorder import EpisodeRecorder
+
+            ids = range(max(1, min(video_episodes, env.num_envs, episodes)))
+            rec = EpisodeRecorder(env, ids, title=f"{cfg.hand} x {cfg.object} on {cfg.backend}, {policy}")
         if act is None:
             zeros = torch.zeros(env.num_envs, env.action_dim)
             fn: Any = lambda o: zeros  # noqa: E731 - zero actions (replay mode ignores them)
         else:
             fn = act(env)
-        res = rollout_episodes(env, fn, episodes, compute_add=True)
+        res = rollout_episodes(env, fn, episodes, compute_add=True, on_step=rec)
     finally:
         env.close()
+        if rec is not None:
+            rec.close()
     res.update({"policy": policy, "backend": cfg.backend, "hand": cfg.hand, "object": cfg.object, "seed": seed})
+    if rec is not None and video is not None:
+        res["videos"] = rec.write(video, stem=f"{cfg.hand}-{cfg.object}-{cfg.backend}-{policy}-s{seed}")
     return res
 
 
@@ -126,13 +153,17 @@ def evaluate_baseline(
     episodes: int = DEFAULT_EPISODES,
     num_envs: int = DEFAULT_EVAL_ENVS,
     seed: int = DEFAULT_EVAL_SEED,
+    video: str | Path | None = None,
+    video_episodes: int = 1,
 ) -> dict[str, Any]:
     """The ``"zero"``-action policy or the open-loop demo ``"replay"`` on run config ``cfg``'s task
     (hand, object, backend, demo, task config), evaluated exactly as :func:`evaluate_run` does.
-    With residual finger actions (the default) the two are the same policy."""
+    With residual finger actions (the default) the two are the same policy. ``video`` (a ``.mp4``
+    path or a folder): also film the first ``video_episodes`` evaluated episodes as H.264 MP4
+    (listed under ``"videos"``; :meth:`eadex.recorder.EpisodeRecorder.write`)."""
     if policy not in BASELINES:
         raise ValueError(f"unknown baseline policy {policy!r}; expected one of {BASELINES}")
-    return _evaluate(cfg, policy, None, episodes, num_envs, seed)
+    return _evaluate(cfg, policy, None, episodes, num_envs, seed, video, video_episodes)
 
 
 def evaluate_run(
@@ -142,9 +173,12 @@ def evaluate_run(
     num_envs: int = DEFAULT_EVAL_ENVS,
     seed: int = DEFAULT_EVAL_SEED,
     checkpoint: str | Path | None = None,
+    video: str | Path | None = None,
+    video_episodes: int = 1,
 ) -> dict[str, Any]:
     """A run's deterministic policy (its newest valid checkpoint, or ``checkpoint``), optionally on
-    another backend, under the evaluation protocol (module docstring)."""
+    another backend, under the evaluation protocol (module docstring); ``video`` as in
+    :func:`evaluate_baseline`."""
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
     if backend:
@@ -156,6 +190,6 @@ def evaluate_run(
         actor = load_policy(vec, cfg.ppo.rsl_rl_cfg(), state, ckpt)
         return lambda o: actor(vec._wrap(o))
 
-    res = _evaluate(cfg, "trained", act, episodes, num_envs, seed)
+    res = _evaluate(cfg, "trained", act, episodes, num_envs, seed, video, video_episodes)
     res.update({"run": str(run_dir), "checkpoint": ckpt.name})
     return res

@@ -9,8 +9,11 @@ lid yellow. Overlays drawn as user geoms (``mjv_initGeom`` / ``mjv_connector``):
 reference keypoints (white spheres: where the retargeted robot hand should be) and, when a
 source sequence is known, the human hand skeleton (magenta joints, pink bones).
 
-    from eadex.render import render
+Every video is H.264 MP4 (:mod:`eadex.video`), which browsers, W&B and players show.
+
+    from eadex.render import render, render_episode
     render("hold:allegro:box", "out.mp4")          # or a run folder, a demo .npz, builtin:HAND:OBJ
+    clip = render_episode("allegro", "box", policy=policy, seed=0, path="eval.mp4")  # clip.frames
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL"):
     os.environ["MUJOCO_GL"] = "egl"
 
 import math  # noqa: E402
-import tempfile  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -317,78 +319,148 @@ def _policy_for(env: Any, cfg: Any, ckpt: Path, state: dict[str, Any]) -> Callab
     return lambda obs: actor(vec._wrap(obs))
 
 
-# ---------------------------------------------------------------------------- rollout + video
-@dataclass
-class RenderResult:
-    """What :func:`render` wrote and saw."""
-
-    video: Path | None
-    frames_dir: Path | None
-    snapshot: Path | None
-    frames: int
-    fps: float
-    final_angle_deg: float
-    success: bool | None
-    notes: list[str]
-
-
-def _overlays(env: Any, src: Source, step: int, colors: SceneColors) -> tuple[list[Any], list[Any]]:
-    spheres: list[Any] = []
-    capsules: list[Any] = []
-    f = int(min(env.frame[0], env.demo.num_frames - 1))
-    if env.demo.keypoints is not None:
-        spheres += [(p, 0.007, colors.reference) for p in env.demo.keypoints[f]]
-    if src.human:
-        t = f * env.spec.control_dt
-        # the skeleton is translated so the sequence's first object position lands on the demo's
-        off = env.demo.object_pos[0] - (src.human_object_pos0 if src.human_object_pos0 is not None else 0.0)
-        for kp in src.human.values():
-            k = int(min(round(t * float(src.human_fps or env.demo.fps)), len(kp) - 1))
-            pts = kp[k] + off
-            spheres += [(p, 0.006, colors.human_joint) for p in pts]
-            capsules += [(pts[j], pts[p], 0.0035, colors.human_bone) for j, p in enumerate(MANO_PARENTS) if p >= 0]
-    return spheres, capsules
-
-
 def _label(img: np.ndarray, lines: Sequence[str], start: int = 0) -> np.ndarray:
     try:
         import cv2
     except ImportError:
         return img
     out = np.ascontiguousarray(img)
+    scale = 0.5 if out.shape[1] >= 320 else 0.35  # small frames (training clips): smaller text
     for i, text in enumerate(lines):
-        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
-        y = 20 + 18 * (i + start)
+        (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        y = int(round((20 + 18 * (i + start)) * scale / 0.5))
         cv2.rectangle(out, (4, y - th - 4), (12 + tw, y + 5), (30, 30, 30), -1)
-        cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(out, text, (8, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
 
+# ---------------------------------------------------------------------------- a clip for training / evaluation
+@dataclass
+class EpisodeClip:
+    """What :func:`render_episode` recorded: ``path`` (the H.264 MP4, None when no path was given),
+    ``frames`` (T, H, W, 3) uint8, their ``fps``, the episode's ``success`` (None when the clip
+    stopped before the episode ended), final articulation angle (deg) and control ``steps``."""
+
+    path: Path | None
+    frames: np.ndarray
+    fps: float
+    success: bool | None
+    final_angle_deg: float
+    steps: int
+
+    def tensorboard(self) -> np.ndarray:
+        """The frames as (1, T, C, H, W) uint8 for ``SummaryWriter.add_video``."""
+        from eadex.video import tensorboard_video
+
+        return tensorboard_video(self.frames)
+
+
+def rsl_rl_policy(actor: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """An rsl-rl actor / inference policy (TensorDict observations, group ``"policy"``) as the
+    ``obs -> actions`` callable :func:`render_episode` takes."""
+    from tensordict import TensorDict
+
+    return lambda obs: actor(TensorDict({"policy": obs}, batch_size=[obs.shape[0]]))
+
+
+def render_episode(
+    hand: str = "allegro",
+    object: str = "box",
+    *,
+    backend: str = "mujoco",
+    demo: Any = None,
+    task: Any = None,
+    policy: Callable[[Any], Any] | None = None,
+    mode: Literal["train", "replay"] | None = None,
+    seed: int = 0,
+    max_steps: int | None = None,
+    path: str | Path | None = None,
+    width: int = 320,
+    height: int = 240,
+    every: int = 2,
+    camera: Camera | None = None,
+    colors: SceneColors | None = None,
+    title: str | None = None,
+    env: Any = None,
+) -> EpisodeClip:
+    """Roll out one episode and record it: the function a trainer calls for a periodic evaluation clip.
+
+    ``hand``/``object``/``backend``/``demo`` (a RetargetedDemo, a ``.npz`` path, or None for the
+    built-in demo)/``task`` (TaskConfig) build a one-env :class:`~eadex.env.EaDexEnv` seeded with
+    ``seed`` (closed afterwards); or pass an existing ``env`` (reset with ``seed``, its own mode;
+    env 0 is recorded; the caller keeps and closes it). ``policy``: ``obs (N, obs_dim) torch -> actions
+    (N, action_dim)``, run under ``torch.inference_mode`` (wrap an rsl-rl actor with
+    :func:`rsl_rl_policy`); None replays the demo open loop (``mode`` defaults to ``"train"`` with
+    a policy, ``"replay"`` without). The episode runs until it ends or for ``max_steps`` control
+    steps; one frame every ``every`` steps at ``width`` x ``height`` (any backend: see
+    :class:`eadex.recorder.EpisodeRecorder`). With ``path`` the frames are written there as H.264 MP4.
+
+        clip = render_episode("allegro", "box", policy=rsl_rl_policy(runner.get_inference_policy()),
+                              seed=0, max_steps=200, path=run_dir / "videos" / "iter_00100.mp4")
+        add_tensorboard_video(writer, "eval/episode", clip.frames, step=100, fps=clip.fps)  # eadex.video
+    """
+    from eadex.recorder import EpisodeRecorder
+    from eadex.rollout import rollout
+
+    own = env is None
+    if env is None:
+        from eadex.env import EaDexEnv
+
+        if isinstance(demo, (str, Path)):
+            from eadex.demo.retargeted import RetargetedDemo
+
+            demo = RetargetedDemo.load(demo)
+        m = mode or ("train" if policy is not None else "replay")
+        env = EaDexEnv(
+            backend=backend,
+            hand=hand,
+            object=object,
+            demo=demo,
+            num_envs=1,
+            seed=seed,
+            config=task,
+            mode=m,
+            torch_threads=None,  # leave the caller's torch thread count alone
+        )
+    rec: EpisodeRecorder | None = None
+    try:
+        name = title if title is not None else f"{env.hand} x {env.object_name} on {env.backend_name}"
+        rec = EpisodeRecorder(env, (0,), width=width, height=height, every=every, max_steps=max_steps,
+                              camera=camera, colors=colors, title=name, stop_when_done=True)  # fmt: skip
+        env.reset(seed=None if own else seed)
+        rec.grab(0)
+        # every env's first episode ends within max_episode_steps; the recorder stops at env 0's end
+        rollout(env, policy, env.num_envs, on_step=rec, max_steps=env.max_episode_steps + 1, first_per_env=True,
+                reset=False)  # fmt: skip
+    finally:
+        if rec is not None:
+            rec.close()
+        if own:
+            env.close()
+    frames = rec.clip(0)
+    video = write_video_h264(frames, Path(path), rec.fps) if path is not None else None
+    return EpisodeClip(video, frames, rec.fps, rec.success[0], math.degrees(rec.angle[0]), rec.steps[0])
+
+
+# ---------------------------------------------------------------------------- files
+def write_video_h264(frames: Sequence[np.ndarray] | np.ndarray, path: Path, fps: float) -> Path:
+    """H.264 MP4 (yuv420p, faststart), atomically: :func:`eadex.video.write_mp4`."""
+    from eadex.video import write_mp4
+
+    return write_mp4(frames, path, fps)
+
+
 def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> tuple[Path | None, Path | None]:
-    """MP4 (OpenCV ``mp4v``) written atomically; when no MP4 writer works, PNG frames in ``{stem}_frames/``.
+    """H.264 MP4 written atomically (:func:`eadex.video.write_mp4`); only when no ffmpeg with an
+    H.264 encoder exists, PNG frames in ``{stem}_frames/`` instead.
 
     Returns (video path or None, frames folder or None)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    h, w = frames[0].shape[:2]
-    try:
-        import cv2
+    from eadex.video import FFmpegNotFoundError
 
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".mp4", dir=path.parent)
-        os.close(fd)
-        fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
-        vw = cv2.VideoWriter(tmp, fourcc, float(fps), (w, h))
-        if vw.isOpened():
-            for fr in frames:
-                vw.write(cv2.cvtColor(fr, cv2.COLOR_RGB2BGR))
-            vw.release()
-            if os.path.getsize(tmp) > 0:
-                os.chmod(tmp, 0o644)
-                os.replace(tmp, path)
-                return path, None
-        vw.release()
-        os.unlink(tmp)
-    except ImportError:
+    path = Path(path)
+    try:
+        return write_video_h264(frames, path, fps), None
+    except FFmpegNotFoundError:
         pass
     folder = path.with_name(path.stem + "_frames")
     for i, fr in enumerate(frames):
@@ -417,6 +489,20 @@ def save_png(img: np.ndarray, path: Path) -> Path:
         return atomic_write_bytes(path, bio.getvalue())
 
 
+@dataclass
+class RenderResult:
+    """What :func:`render` wrote and saw."""
+
+    video: Path | None
+    frames_dir: Path | None
+    snapshot: Path | None
+    frames: int
+    fps: float
+    final_angle_deg: float
+    success: bool | None
+    notes: list[str]
+
+
 def render(
     source: str | Path | Source,
     out: str | Path,
@@ -432,7 +518,8 @@ def render(
     colors: SceneColors | None = None,
     layout: Literal["auto", "overlay", "side-by-side"] = "auto",
 ) -> RenderResult:
-    """Render one episode of ``source`` (run folder, demo ``.npz``, ``hold:H:O``, ``builtin:H:O``) to ``out`` (MP4).
+    """Render one episode of ``source`` (run folder, demo ``.npz``, ``hold:H:O``, ``builtin:H:O``) to
+    ``out`` (H.264 MP4).
 
     One frame every ``every`` control steps (video at control rate / every fps), at most ``max_frames``.
     ``snapshot="auto"`` also writes the middle frame as ``{out stem}.png`` (None: no snapshot).
@@ -440,7 +527,8 @@ def render(
     skeleton / reference keypoints with the robot hidden (right panel); ``"overlay"`` draws both in
     one view; ``"auto"`` = side by side for a demo with a human skeleton, overlay otherwise."""
     from eadex.env import EaDexEnv
-    from eadex.rollout import StepView, rollout
+    from eadex.recorder import EpisodeRecorder
+    from eadex.rollout import rollout
 
     if isinstance(source, Source):
         src = source
@@ -448,7 +536,6 @@ def render(
         src = run_source(source)
     else:
         src = demo_source(str(source), obj=obj, human=human)
-    colors = colors or SceneColors()
     mode: Literal["train", "replay"] = "train" if src.policy is not None else "replay"
     env = EaDexEnv(
         backend="mujoco",
@@ -460,71 +547,43 @@ def render(
         config=src.config.task if src.config is not None else None,
         mode=mode,
     )
-    fr: FrameRenderer | None = None
-    fr_h: FrameRenderer | None = None
+    rec: EpisodeRecorder | None = None
     try:
-        mj_data = getattr(env.sim, "mj_data", None)
-        if mj_data is None:
-            raise RuntimeError(f"rendering needs the MuJoCo backend, got {type(env.sim).__name__}")
-        datas = [mj_data(0)]
-        coloured = colorize(env.sim.model, colors)  # type: ignore[attr-defined]
-        fr = FrameRenderer(coloured, width, height, camera)
         side = layout == "side-by-side" or (layout == "auto" and bool(src.human) and src.policy is None)
-        fr_h = FrameRenderer(hide_hands(coloured), width, height, camera) if side else None
+        rec = EpisodeRecorder(env, (0,), width=width, height=height, every=every, max_frames=max_frames,
+                              camera=camera, colors=colors, source=src, side_by_side=side, title=src.label,
+                              stop_when_done=True)  # fmt: skip
         act = src.policy(env) if src.policy is not None else None
-        frames: list[np.ndarray] = []
-        angle = 0.0
-        fps = 1.0 / (env.spec.control_dt * max(1, every))
-
-        def grab(step: int) -> None:
-            s, c = _overlays(env, src, step, colors)
-            if fr_h is not None:
-                robot = _label(fr.render(datas[0]), ["retargeted robot hands"], start=2)  # type: ignore[union-attr]
-                img = np.hstack([robot, _label(fr_h.render(datas[0], s, c), ["human hands + reference keypoints"])])
-            else:
-                img = fr.render(datas[0], s, c)  # type: ignore[union-attr]
-            a = math.degrees(float(datas[0].qpos[env.sim.scene_index.hinge_qpos_adr]))  # type: ignore[attr-defined]
-            frames.append(
-                _label(img, [f"{src.label} [{mode}]", f"t {step * env.spec.control_dt:5.2f} s  lid {a:5.1f} deg"])
-            )
-
-        def on_step(s: StepView) -> bool:
-            nonlocal angle
-            angle = float(s.info["pre_reset"]["object_angle"][0])
-            if s.finished:  # the episode is over: no frame of the reset state
-                return True
-            if s.index % max(1, every) == 0:
-                grab(s.index)
-            return max_frames is not None and len(frames) >= max_frames
-
         env.reset()
-        grab(0)
-        results = rollout(env, act, 1, on_step=on_step, max_steps=env.max_episode_steps, reset=False)
-        success = results[0].success if results else None
+        rec.grab(0)
+        rollout(env, act, 1, on_step=rec, max_steps=env.max_episode_steps, reset=False)
     finally:
         env.close()
-        for r in (fr, fr_h):
-            if r is not None:
-                r.close()
-    video, folder = write_video(frames, Path(out), fps)
+        if rec is not None:
+            rec.close()
+    frames = rec.frames[0]
+    video, folder = write_video(frames, Path(out), rec.fps)
     snap = None
     if snapshot is not None:
         snap = Path(out).with_suffix(".png") if snapshot == "auto" else Path(snapshot)
         save_png(frames[len(frames) // 2], snap)
     notes = list(src.notes)
     if video is None:
-        notes.append(f"no MP4 writer available (OpenCV); wrote PNG frames to {folder}")
-    return RenderResult(video, folder, snap, len(frames), fps, math.degrees(angle), success, notes)
+        notes.append(f"no ffmpeg with an H.264 encoder (see eadex.video.ffmpeg_exe); wrote PNG frames to {folder}")
+    return RenderResult(video, folder, snap, len(frames), rec.fps, math.degrees(rec.angle[0]), rec.success[0], notes)
 
 
 __all__ = [
     "Camera",
+    "EpisodeClip",
     "FrameRenderer",
     "RenderResult",
     "SceneColors",
     "colorize",
     "demo_source",
     "render",
+    "render_episode",
+    "rsl_rl_policy",
     "run_source",
     "write_video",
 ]

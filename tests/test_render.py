@@ -1,4 +1,4 @@
-"""``eadex render``: a hold-demo replay rendered headless to MP4 shows both hands and the object."""
+"""``eadex render``: a hold-demo replay rendered headless to H.264 MP4 shows both hands and the object."""
 
 from __future__ import annotations
 
@@ -104,20 +104,13 @@ def test_render_hold_replay_to_mp4(tmp_path: Path, gl_ok: None) -> None:
     ]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
     assert p.returncode == 0, p.stderr[-2000:]
-    frames: list[np.ndarray] = []
-    if out.is_file():
-        cap = cv2.VideoCapture(str(out))
-        while True:
-            ok, bgr = cap.read()
-            if not ok:
-                break
-            frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-        assert len(frames) == 5
-    else:  # no MP4 codec in this OpenCV build: PNG frames instead
-        folder = tmp_path / "hold_frames"
-        assert folder.is_dir(), p.stdout
-        frames = [cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB) for f in sorted(folder.glob("*.png"))]
-        assert len(frames) == 5
+    from eadex.video import probe, read_mp4
+
+    info = probe(out)  # H.264 (browsers, W&B), not OpenCV's mp4v
+    assert (info.codec, info.pix_fmt, info.width, info.height, info.frames) == ("h264", "yuv420p", 320, 240, 5)
+    assert info.fps == pytest.approx(20.0)  # 60 Hz control / every 3
+    assert f"{out}: 5 frames" in p.stdout
+    frames = list(read_mp4(out))
     snap = tmp_path / "hold.png"
     assert snap.is_file()
     frame = frames[len(frames) // 2]
@@ -136,6 +129,10 @@ def test_side_by_side_shows_robot_left_and_hides_it_right(tmp_path: Path, gl_ok:
     assert p.returncode == 0, p.stderr[-2000:]
     frame = cv2.cvtColor(cv2.imread(str(tmp_path / "sbs.png")), cv2.COLOR_BGR2RGB)
     assert frame.shape == (240, 640, 3)
+    from eadex.video import probe
+
+    info = probe(out)
+    assert (info.codec, info.width, info.height, info.frames) == ("h264", 640, 240, 3)
     left, right = _colour_fractions(frame[:, :320]), _colour_fractions(frame[:, 320:])
     assert left["right_hand_green"] > 0.003 and left["left_hand_blue"] > 0.003, left
     assert right["right_hand_green"] < 1e-4 and right["left_hand_blue"] < 1e-4, right  # robot hidden there

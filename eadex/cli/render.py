@@ -1,4 +1,4 @@
-"""``eadex render``: an MP4 of a policy rollout (run folder) or a demo replay, rendered headless by MuJoCo."""
+"""``eadex render``: an H.264 MP4 of a policy rollout (run folder) or a demo replay, rendered headless by MuJoCo."""
 
 from __future__ import annotations
 
@@ -44,14 +44,14 @@ def register(sub: Any) -> None:
     """Add ``render``."""
     p = sub.add_parser(
         "render",
-        help="MP4 of a policy rollout (RUN folder) or a demo replay (DEMO.npz, builtin:HAND:OBJECT, hold:HAND:OBJECT)",
+        help="H.264 MP4 of a policy rollout (RUN folder) or a demo replay (DEMO.npz, builtin:H:O, hold:H:O)",
     )
     p.add_argument(
         "source",
         metavar="RUN|DEMO",
         help="run folder with checkpoints, a RetargetedDemo .npz, builtin:HAND:OBJECT or hold:HAND:OBJECT",
     )
-    p.add_argument("-o", "--output", default="out.mp4", help="video path (default out.mp4)")
+    p.add_argument("-o", "--output", default="out.mp4", help="H.264 MP4 video path (default out.mp4)")
     p.add_argument("--object", default=None, help="object of a demo .npz that does not name it")
     p.add_argument(
         "--human",
