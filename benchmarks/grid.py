@@ -354,10 +354,14 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
         finger_action=getattr(args, "finger_action", None) or "residual",
         eval_seed=getattr(args, "eval_seed", EVAL_SEED),
     )
+    tasks = (
+        [tuple(t.split(":", 1)) for t in args.tasks]
+        if args.tasks
+        else [(h, o) for h in args.hands for o in args.objects]
+    )
     specs = [
         RunSpec(hand=h, object=o, seed=s, mode=m, demo=args.demo, **common)  # type: ignore[arg-type]
-        for h in args.hands
-        for o in args.objects
+        for h, o in tasks
         for s in args.seeds or DEFAULT_SEEDS
         for m in args.modes
     ]
@@ -456,6 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--hands", nargs="+", default=list(hands.names()))
     ap.add_argument("--objects", nargs="+", default=list(objects.names()))
+    ap.add_argument(
+        "--tasks", nargs="+", default=None, metavar="HAND:OBJECT", help="these tasks instead of --hands × --objects"
+    )
     ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default 0 1 2 (--paper-protocol: 0 … 4)")
     ap.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
     ap.add_argument("--backend", default="mujoco")
@@ -505,6 +512,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def resolve_args(args: argparse.Namespace) -> argparse.Namespace:
     """Fill the protocol-dependent defaults (seeds, finger action, baselines) and ``--quick``."""
+    for t in args.tasks or []:
+        h, _, o = t.partition(":")
+        if h not in hands.names() or o not in objects.names():
+            raise SystemExit(
+                f"grid: --tasks {t!r}: expected HAND:OBJECT, HAND in {list(hands.names())}, "
+                f"OBJECT in {list(objects.names())}"
+            )
     paper = bool(args.paper_protocol)
     if args.finger_action is None:
         args.finger_action = "absolute" if paper else "residual"
