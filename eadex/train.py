@@ -1,24 +1,38 @@
-"""PPO training (rsl-rl-lib) with contact-reward-triggered demonstration annealing.
+"""PPO training through rsl-rl's ``OnPolicyRunner``, with contact-reward-triggered demonstration annealing.
 
-The loop is rsl-rl's ``OnPolicyRunner.learn`` unrolled so that, once per PPO iteration (epoch),
-the :class:`~eadex.rewards.annealing.DemoAnnealer` sees that epoch's mean contact reward and
-mean episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc. A run folder holds
-``config.json`` (everything needed to rebuild the run), ``metrics.jsonl`` (one line per epoch),
-TensorBoard events and checkpoints (``checkpoints/ckpt_NNNNNN.pt``, the last
-``keep_checkpoints`` kept, each with a checksum: :mod:`eadex.checkpoints`); ``resume`` continues a
-run exactly where its newest valid checkpoint left it.
+The loop is rsl-rl's own (``OnPolicyRunner.learn``); EaDex hooks into it at two points and copies
+none of it. The vec env (:class:`~eadex.vecenv.RslRlVecEnv`) sees every step and, at the end of
+each rollout (epoch), hands its signals to :meth:`Trainer._on_rollout_end`, where the
+:class:`~eadex.rewards.annealing.DemoAnnealer` gets that epoch's mean contact reward and mean
+episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc for the next rollout. After the
+PPO update, :meth:`Trainer._on_iteration` (:func:`eadex.rsl_rl_compat.add_iteration_hook`) writes
+the epoch's metrics and checkpoints. rsl-rl's logger (``TrainConfig.logger``: TensorBoard, W&B or
+Neptune) logs its own statistics plus the ``EaDex/*`` metrics, the full run config (text and
+TensorBoard hparams; W&B / Neptune get it as their run config).
+
+The run's configuration (:class:`TrainConfig`, :class:`PPOConfig`, the annealing defaults) lives in
+:mod:`eadex.train_config` and is re-exported here.
+
+A run folder holds ``config.json`` (everything needed to rebuild the run), ``metrics.jsonl`` (one
+line per epoch), the logger's files (TensorBoard events; ``git/``, rsl-rl's record of the code
+state) and checkpoints (``checkpoints/ckpt_NNNNNN.pt``, the last ``keep_checkpoints`` kept, each
+with a checksum: :mod:`eadex.checkpoints`); ``resume`` continues a run exactly where its newest
+valid checkpoint left it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import shutil
+import sys
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 import torch
@@ -27,71 +41,25 @@ from tensordict import TensorDict
 
 from eadex import rsl_rl_compat
 from eadex.checkpoints import CheckpointError, CheckpointStore
-from eadex.env import EaDexEnv, Mode
+from eadex.cli import config_args
+from eadex.env import EaDexEnv
 from eadex.io import atomic_write_text
 from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer
-from eadex.rewards.config import RewardConfig
 from eadex.rollout import StepView, rollout, summarize
 from eadex.runlog import append_metrics, truncate_metrics
-from eadex.task import TaskConfig
-from eadex.vecenv import RslRlVecEnv
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """PPO and network hyper-parameters (rsl-rl names). ``zero_init_actor_output`` zeroes the
-    actor's output layer so training starts from the demo replay (residual actions)."""
-
-    num_steps_per_env: int = 32
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
-    clip_param: float = 0.2
-    gamma: float = 0.99
-    lam: float = 0.95
-    value_loss_coef: float = 1.0
-    entropy_coef: float = 0.0
-    learning_rate: float = 3e-4
-    max_grad_norm: float = 1.0
-    schedule: str = "adaptive"
-    desired_kl: float = 0.01
-    hidden_dims: tuple[int, ...] = (256, 256, 128)
-    activation: str = "elu"
-    init_std: float = 0.15
-    zero_init_actor_output: bool = True
-
-    def rsl_rl_cfg(self) -> dict[str, Any]:
-        """The train_cfg dict rsl-rl 5.x expects (actor / critic / algorithm / obs_groups)."""
-        model = {
-            "class_name": "rsl_rl.models:MLPModel",
-            "hidden_dims": list(self.hidden_dims),
-            "activation": self.activation,
-            "obs_normalization": True,
-        }
-        return {
-            "num_steps_per_env": self.num_steps_per_env,
-            "save_interval": 10**9,
-            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
-            "multi_gpu": None,
-            "actor": {
-                **model,
-                "distribution_cfg": {"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": self.init_std},
-            },
-            "critic": dict(model),
-            "algorithm": {
-                "class_name": "rsl_rl.algorithms:PPO",
-                "num_learning_epochs": self.num_learning_epochs,
-                "num_mini_batches": self.num_mini_batches,
-                "clip_param": self.clip_param,
-                "gamma": self.gamma,
-                "lam": self.lam,
-                "value_loss_coef": self.value_loss_coef,
-                "entropy_coef": self.entropy_coef,
-                "learning_rate": self.learning_rate,
-                "max_grad_norm": self.max_grad_norm,
-                "schedule": self.schedule,
-                "desired_kl": self.desired_kl,
-            },
-        }
+from eadex.train_config import (
+    PAPER_SCALE_ITERATIONS,
+    PPOConfig,
+    TrainConfig,
+    annealing_schedule,
+    calibrated_annealing,
+    config_from_json,
+    default_annealing,
+    hparams,
+    load_run_config,
+    to_jsonable,
+)
+from eadex.vecenv import RolloutStats, RslRlVecEnv
 
 
 def replay_baseline(env: EaDexEnv) -> dict[str, float]:
@@ -119,99 +87,6 @@ def replay_baseline(env: EaDexEnv) -> dict[str, float]:
     }
 
 
-def calibrated_annealing(rewards: RewardConfig, replay: dict[str, float], iterations: int = 100) -> AnnealingConfig:
-    """:func:`default_annealing` with the thresholds set from the open-loop demo replay on the
-    training backend (:func:`measure_replay`): τ_k = 0.6 × the mean per-step contact reward the
-    simulated hands reach when they follow the demo — the demo's contacts they can physically make,
-    not the ones the human made — and T_stable = 0.9 × the replay's mean episode length: "the
-    (stochastic) policy makes most of the contacts the demo allows and survives about as long"."""
-    return replace(
-        default_annealing(rewards, iterations),
-        tau_k=round(0.6 * replay["reward_con"], 6),
-        t_stable=round(0.9 * replay["episode_length"], 3),
-    )
-
-
-#: the paper-scale schedule (AnnealingConfig's defaults: window 30, wait 100, cooldown 40 epochs),
-#: taken as the values for a budget of this many PPO iterations and scaled linearly below/above it
-PAPER_SCALE_ITERATIONS = 1000
-
-
-def annealing_schedule(iterations: int) -> tuple[int, int, int]:
-    """(window L, e_wait, cooldown C) in epochs for a run of ``iterations`` PPO iterations: the
-    paper-scale values (30, 100, 40) scaled by ``iterations / 1000``, with floors (5, 10, 5) so a
-    short CPU run still averages over several epochs and waits past the noisy start. E.g. 60
-    iterations → (5, 10, 5), at most 10 anneals; 1000 → (30, 100, 40)."""
-    f = max(1, int(iterations)) / PAPER_SCALE_ITERATIONS
-    return max(5, round(30 * f)), max(10, round(100 * f)), max(5, round(40 * f))
-
-
-def default_annealing(rewards: RewardConfig, iterations: int = 100) -> AnnealingConfig:
-    """Annealing schedule for a run of ``iterations`` PPO iterations (:func:`annealing_schedule`);
-    the thresholds are placeholders that :func:`calibrated_annealing` replaces."""
-    window, e_wait, cooldown = annealing_schedule(iterations)
-    return AnnealingConfig(
-        window=window,
-        e_wait=e_wait,
-        cooldown=cooldown,
-        tau_k=0.3,
-        t_stable=30.0,
-        gamma=0.9,
-        w_imi_init=rewards.w_imi,
-        w_bc_init=rewards.w_bc,
-        w_imi_min=0.05,
-        w_bc_min=0.05,
-    )
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """One training run. ``checkpoint_every``: PPO iterations between checkpoints (a kill -9 loses
-    at most that many); ``keep_checkpoints``: how many of the newest checkpoints are kept."""
-
-    hand: str = "allegro"
-    object: str = "box"
-    backend: str = "mujoco"
-    num_envs: int = 16
-    iterations: int = 100
-    seed: int = 0
-    task: TaskConfig = field(default_factory=TaskConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    annealing: AnnealingConfig | None = None
-    checkpoint_every: int = 10
-    keep_checkpoints: int = 3
-    demo_path: str | None = None
-    time_limit_s: float | None = None
-
-    def resolved_annealing(self) -> AnnealingConfig:
-        """The annealing config, defaulting to :func:`default_annealing`."""
-        return self.annealing or default_annealing(self.task.rewards, self.iterations)
-
-    def make_env(
-        self,
-        num_envs: int | None = None,
-        seed: int | None = None,
-        mode: Mode = "train",
-        task: TaskConfig | None = None,
-    ) -> EaDexEnv:
-        """This run's :class:`EaDexEnv` (its demo file, or the built-in demo); arguments override the run's."""
-        demo = None
-        if self.demo_path:
-            from eadex.demo.retargeted import RetargetedDemo
-
-            demo = RetargetedDemo.load(self.demo_path)
-        return EaDexEnv(
-            backend=self.backend,
-            hand=self.hand,
-            object=self.object,
-            demo=demo,
-            num_envs=self.num_envs if num_envs is None else num_envs,
-            seed=self.seed if seed is None else seed,
-            config=task or self.task,
-            mode=mode,
-        )
-
-
 #: open-loop replay episodes (one per env, randomised set-ups) that calibrate the annealing thresholds
 CALIBRATION_EPISODES = 4
 
@@ -223,48 +98,6 @@ def measure_replay(cfg: TrainConfig) -> dict[str, float]:
         return replay_baseline(env)
     finally:
         env.close()
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Dataclasses/tuples/paths -> JSON types."""
-    if is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_jsonable(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, dict):
-        return {k: to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-def config_from_json(d: dict[str, Any]) -> TrainConfig:
-    """Inverse of ``to_jsonable(TrainConfig)``; unknown keys are errors naming the key."""
-
-    def build(cls: Any, data: dict[str, Any], where: str) -> Any:
-        names = {f.name: f for f in fields(cls)}
-        unknown = set(data) - set(names)
-        if unknown:
-            raise ValueError(f"{where}: unknown keys {sorted(unknown)}; expected a subset of {sorted(names)}")
-        kw = {}
-        for k, v in data.items():
-            if k == "rewards":
-                v = build(RewardConfig, v, f"{where}.rewards")
-            elif isinstance(v, list):
-                v = tuple(v)
-            kw[k] = v
-        return cls(**kw)
-
-    d = dict(d)
-    task = build(TaskConfig, d.pop("task", {}), "config.task")
-    ppo = build(PPOConfig, d.pop("ppo", {}), "config.ppo")
-    ann = d.pop("annealing", None)
-    annealing = build(AnnealingConfig, ann, "config.annealing") if ann is not None else None
-    known = {f.name for f in fields(TrainConfig)}
-    unknown = set(d) - known
-    if unknown:
-        raise ValueError(f"config: unknown keys {sorted(unknown)}; expected a subset of {sorted(known)}")
-    return TrainConfig(task=task, ppo=ppo, annealing=annealing, **d)
 
 
 def zero_last_linear(model: torch.nn.Module) -> None:
@@ -283,39 +116,67 @@ def _seed_everything(seed: int) -> None:
     np.random.seed(seed % (2**32))
 
 
-#: what a run folder holds besides checkpoints (removed by ``overwrite=True``)
+#: what a run folder holds besides checkpoints and the logger's files (removed by ``overwrite=True``)
 RUN_FILES = ("config.json", "metrics.jsonl", "eval.json", "training.png")
+#: the logger's files in a run folder: TensorBoard events, rsl-rl's code-state record, the pre-runner ``tb/``
+LOG_FILES = ("events.out.tfevents.*", "git", "tb")
 
 
 def prepare_run_dir(run_dir: Path, overwrite: bool) -> None:
-    """Refuse an existing run folder (one with a config, metrics or checkpoints) unless
+    """Refuse an existing run folder (one with a config, metrics, checkpoints or logs) unless
     ``overwrite``, which deletes exactly those files first."""
-    used = [n for n in (*RUN_FILES, "checkpoints", "tb") if (run_dir / n).exists()]
+    names = [n for n in (*RUN_FILES, "checkpoints") if (run_dir / n).exists()]
+    used = [run_dir / n for n in names] + sorted(p for pat in LOG_FILES for p in run_dir.glob(pat))
     if used and not overwrite:
+        shown = ", ".join(dict.fromkeys(p.name if p.name in names else p.name.split(".")[0] for p in used))
         raise FileExistsError(
-            f"{run_dir} already holds a run ({', '.join(used)}): resume it (--resume {run_dir}) "
-            "or replace it (--overwrite)"
+            f"{run_dir} already holds a run ({shown}): resume it (--resume {run_dir}) or replace it (--overwrite)"
         )
-    for n in used:
-        target = run_dir / n
+    for target in used:
         shutil.rmtree(target) if target.is_dir() else target.unlink()
 
 
-class Trainer:
-    """Owns env, PPO, annealer and the run folder. ``Trainer(cfg, run_dir).train()``.
+class StopTraining(Exception):
+    """Ends rsl-rl's ``learn()`` early (the run's time limit); :class:`Trainer` catches it."""
 
-    A new run refuses an existing run folder unless ``overwrite``. ``resume=True`` continues from
-    the newest valid checkpoint (damaged newer ones are skipped and listed in
-    :attr:`resume_note`): PPO state, annealer, counters, RNG states and the env's episodes
-    (simulator state, demo frames, episode statistics), with ``metrics.jsonl`` cut back to it, so
-    the resumed run continues the original one.
+
+@dataclass
+class _Call:
+    """One :meth:`Trainer._learn` call: what the hooks need."""
+
+    target: int
+    save_at_end: bool
+    progress: Callable[[dict[str, float]], None] | None
+    start: float = field(default_factory=time.time)
+    out: list[dict[str, float]] = field(default_factory=list)
+    stop: bool = False
+    stdout: TextIO = sys.stdout
+
+
+class Trainer:
+    """Owns env, rsl-rl runner, annealer and the run folder. ``Trainer(cfg, run_dir).train()``.
+
+    A new run refuses an existing run folder unless ``overwrite``. ``annealing_overrides`` (field ->
+    value) are laid on the run's annealing schedule after it is resolved (calibrated when
+    ``cfg.annealing`` is None; no calibration is needed when they disable annealing or set both
+    ``tau_k`` and ``t_stable``). ``resume=True`` continues from the newest valid checkpoint
+    (damaged newer ones are skipped and listed in :attr:`resume_note`): PPO state, annealer,
+    counters, RNG states, the env's episodes (simulator state, demo frames, episode statistics)
+    and the observations the policy acts on next, with ``metrics.jsonl`` cut back to it, so the
+    resumed run continues the original one exactly.
     """
 
-    def __init__(self, cfg: TrainConfig, run_dir: str | Path, resume: bool = False, overwrite: bool = False) -> None:
-        if cfg.iterations < 1:
-            raise ValueError(f"iterations must be >= 1, got {cfg.iterations}")
-        if cfg.checkpoint_every < 1 or cfg.keep_checkpoints < 1:
-            raise ValueError("checkpoint_every and keep_checkpoints must be >= 1")
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        run_dir: str | Path,
+        resume: bool = False,
+        overwrite: bool = False,
+        annealing_overrides: Mapping[str, Any] | None = None,
+    ) -> None:
+        logger = rsl_rl_compat.logger_cfg(cfg.logger, cfg.logger_project)  # a missing package fails before any file
+        if resume and annealing_overrides:
+            raise ValueError("a resumed run keeps its annealing schedule: annealing overrides need a new run")
         self.cfg = cfg
         #: open-loop replay baseline measured to calibrate the annealer (None when not measured)
         self.replay: dict[str, float] | None = None
@@ -338,18 +199,23 @@ class Trainer:
         _seed_everything(cfg.seed)
         torch.set_num_threads(1)
         self.env = cfg.make_env()
-        if cfg.annealing is None and resume:  # the run's calibrated thresholds
+        if resume and cfg.annealing is None:  # the run's calibrated thresholds
             cfg = replace(cfg, annealing=load_run_config(run_dir).annealing)
-            self.cfg = cfg
-        if cfg.annealing is None and not resume:
-            # calibrate the annealing thresholds on this backend and record them in config.json
-            self.replay = measure_replay(cfg)
-            cfg = replace(cfg, annealing=calibrated_annealing(cfg.task.rewards, self.replay, cfg.iterations))
-            self.cfg = cfg
+        elif not resume:
+            cfg = self._resolve_annealing(cfg, dict(annealing_overrides or {}))
+        self.cfg = cfg
+        self.train_cfg = {**cfg.ppo.rsl_rl_cfg(), "logger": logger, "run_name": self.run_dir.name}
         # a new run starts with out-of-phase episodes: the batch (and the annealer's signal) covers the whole demo
-        self.vec = RslRlVecEnv(self.env, None if resume else self.env.reset_staggered())
-        self.train_cfg = cfg.ppo.rsl_rl_cfg()
-        self.alg: PPO = rsl_rl_compat.build_ppo(self.vec.get_observations(), self.vec, self.train_cfg)
+        self.vec = RslRlVecEnv(
+            self.env,
+            None if resume else self.env.reset_staggered(),
+            num_steps_per_env=cfg.ppo.num_steps_per_env,
+            staggered=not resume,
+            cfg=to_jsonable(cfg),  # rsl-rl uploads it to W&B / Neptune as the run's config
+        )
+        self.runner = rsl_rl_compat.make_runner(self.vec, self.train_cfg, log_dir=str(self.run_dir))
+        self.runner.add_git_repo_to_log(str(Path(__file__).resolve().parent))
+        self.alg: PPO = self.runner.alg
         if cfg.ppo.zero_init_actor_output and not resume:
             zero_last_linear(self.alg.get_policy())
         self.annealer = DemoAnnealer(cfg.resolved_annealing())
@@ -358,10 +224,16 @@ class Trainer:
         self.env_steps = 0
         self.wall_time = 0.0
         self._success_window: list[float] = []
-        #: lengths of the most recent ``num_envs`` whole episodes (the annealer's l^(e), see train_iteration)
+        #: lengths of the most recent ``num_envs`` whole episodes (the annealer's l^(e), see _on_rollout_end)
         self._length_window: list[float] = []
-        #: envs still in their first episode after the staggered start (not a whole episode)
-        self._staggered = np.full(self.env.num_envs, not resume)
+        #: the last rollout's signals and what the annealer did with them, until the PPO update
+        self._pending: tuple[RolloutStats, float, bool] | None = None
+        self._call: _Call | None = None
+        self._rollout_t0 = time.time()
+        self._config_logged_to: Any = None
+        self.vec.on_rollout_start = self._on_rollout_start
+        self.vec.on_rollout_end = self._on_rollout_end
+        rsl_rl_compat.add_iteration_hook(self.runner, self._on_iteration)
         if found is not None and found.path is not None and found.state is not None:
             self._restore(found.state)
             dropped = truncate_metrics(self.run_dir, self.iteration)
@@ -372,16 +244,29 @@ class Trainer:
         else:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.run_dir / "config.json", json.dumps(to_jsonable(cfg), indent=2))
-        self._writer: Any = None
+
+    def _resolve_annealing(self, cfg: TrainConfig, over: dict[str, Any]) -> TrainConfig:
+        ann = cfg.annealing
+        if ann is None:
+            if over.get("enabled", True) and not {"tau_k", "t_stable"} <= set(over):
+                # calibrate the annealing thresholds on this backend and record them in config.json
+                self.replay = measure_replay(cfg)
+                ann = calibrated_annealing(cfg.task.rewards, self.replay, cfg.iterations)
+            else:
+                ann = default_annealing(cfg.task.rewards, cfg.iterations)
+        if over:
+            ann = config_args.build(AnnealingConfig, {**to_jsonable(ann), **over}, "annealing")
+        return replace(cfg, annealing=ann)
 
     # ------------------------------------------------------------------ checkpoints
     def save(self) -> Path:
         """Checkpoint (kept with a checksum; the oldest beyond ``keep_checkpoints`` deleted): models,
-        optimiser, learning rate, annealer, counters, RNG states and the env's episodes. The env is
-        set back to the saved state at once (:meth:`EaDexEnv.load_state_dict`), so a run resumed
-        from this checkpoint and this run continuing from it step the same (this clears solver
-        warm starts once per checkpoint interval)."""
+        optimiser, learning rate, annealer, counters, RNG states, the env's episodes and the last
+        observations. The env is set back to the saved state at once
+        (:meth:`EaDexEnv.load_state_dict`), so a run resumed from this checkpoint and this run
+        continuing from it step the same (this clears solver warm starts once per checkpoint interval)."""
         env_state = self.env.state_dict()
+        vec_state = self.vec.state_dict()
         state = {
             "alg": self.alg.save(),
             "learning_rate": float(self.alg.learning_rate),
@@ -391,14 +276,15 @@ class Trainer:
             "annealer": self.annealer.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "env": env_state,
+            "obs": vec_state["obs"],
             "success_window": list(self._success_window),
             "length_window": list(self._length_window),
-            "staggered": self._staggered.copy(),
+            "staggered": vec_state["staggered"],
             "config": to_jsonable(self.cfg),
         }
         path = self.store.save(state)
         self.env.load_state_dict(env_state)
-        self.vec.sync()
+        self.vec.load_state_dict(vec_state)
         return path
 
     def _restore(self, state: dict[str, Any]) -> None:
@@ -411,117 +297,140 @@ class Trainer:
             self.annealer.load_state_dict(state["annealer"])
             torch.set_rng_state(state["torch_rng"])
             self.env.load_state_dict(state["env"])
+            self.vec.load_state_dict({"obs": state.get("obs"), "staggered": state["staggered"]})
             self._success_window = [float(x) for x in state["success_window"]]
             self._length_window = [float(x) for x in state["length_window"]]
-            self._staggered = np.asarray(state["staggered"], dtype=bool).copy()
-        except (KeyError, RuntimeError, TypeError) as e:
+        except (KeyError, RuntimeError, TypeError, ValueError) as e:
             raise CheckpointError(f"checkpoint in {self.ckpt_dir} does not fit this run: {e!r}") from e
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
-        self.vec.sync()
 
-    # ------------------------------------------------------------------ loop
-    def _writer_or_none(self) -> Any:
-        if self._writer is None:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
+    # ------------------------------------------------------------------ hooks in rsl-rl's loop
+    def _on_rollout_start(self) -> None:
+        call = self._call
+        if call is not None and call.stop:  # out of time: end learn() here, after rsl-rl logged the last iteration
+            rsl_rl_compat.close_writer(self.runner, finish=True)
+            raise StopTraining
+        self._rollout_t0 = time.time()
 
-                self._writer = SummaryWriter(log_dir=str(self.run_dir / "tb"))
-            except Exception:  # tensorboard missing: metrics.jsonl still has everything
-                self._writer = False
-        return self._writer or None
-
-    def train_iteration(self) -> dict[str, float]:
-        """One PPO iteration (rollout + update + annealing); returns that epoch's metrics."""
-        t0 = time.time()
-        obs = self.vec.get_observations()
-        self.alg.train_mode()
-        sums: dict[str, float] = {}
-        lengths: list[float] = []
-        successes: list[float] = []
-        angles: list[float] = []
-        steps = self.train_cfg["num_steps_per_env"]
-        with torch.inference_mode():
-            for _ in range(steps):
-                actions = self.alg.act(obs)
-                obs, rew, dones, extras = self.vec.step(actions)
-                self.alg.process_env_step(obs, rew, dones, extras)
-                info = self.vec.last_info
-                for k, v in info["reward_terms"].items():
-                    sums[k] = sums.get(k, 0.0) + float(v.mean())
-                sums["total"] = sums.get("total", 0.0) + float(rew.mean())
-                fin = info["final"]
-                if fin:
-                    ids = fin["env_ids"]
-                    whole = ~self._staggered[ids]  # an env's first episode after the staggered start is cut
-                    self._staggered[ids] = False
-                    lengths += fin["length"][whole].tolist()
-                    successes += fin["success"][whole].astype(float).tolist()
-                    angles += fin["final_angle"][whole].tolist()
-            self.alg.compute_returns(obs)
-        losses, _ = rsl_rl_compat.update(self.alg)
-        self.env_steps += steps * self.env.num_envs
-        epoch = self.iteration
-        # the annealer's signals (eq. 7), defined every epoch: r_k = mean per-step contact reward of
-        # this epoch's rollout; l = mean length of the last num_envs whole episodes (0 while none
-        # has finished: no episode has been stable yet), never the length of unfinished episodes
-        self._length_window = (self._length_window + lengths)[-self.env.num_envs :]
+    def _on_rollout_end(self, rollout: RolloutStats) -> None:
+        """The annealer's signals (eq. 7), defined every epoch: r_k = mean per-step contact reward
+        of this epoch's rollout; l = mean length of the last num_envs whole episodes (0 while none
+        has finished: no episode has been stable yet), never the length of unfinished episodes."""
+        self._length_window = (self._length_window + rollout.lengths)[-self.env.num_envs :]
         mean_len = float(np.mean(self._length_window)) if self._length_window else 0.0
-        r_con = sums.get("con", 0.0) / steps
-        annealed = self.annealer.update(epoch, r_con, mean_len)
-        cond = self.annealer.last_conditions
-        self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
-        self._success_window = (self._success_window + successes)[-200:]
-        dt = time.time() - t0
+        r_con = rollout.reward_means().get("con", 0.0)
+        annealed = self.annealer.update(self.iteration, r_con, mean_len)
+        self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)  # w^(e+1), for the next rollout
+        self._success_window = (self._success_window + rollout.successes)[-200:]
+        self._pending = (rollout, mean_len, bool(annealed))
+
+    def _on_iteration(self, it: int, losses: dict[str, float], _stats: dict[str, float]) -> None:
+        if it != self.iteration:
+            raise RuntimeError(f"rsl-rl ran iteration {it}, the trainer is at iteration {self.iteration}")
+        if self._pending is None:
+            raise RuntimeError(
+                "PPO update without a finished rollout: the vec env's num_steps_per_env is not the runner's"
+            )
+        rollout, mean_len, annealed = self._pending
+        self._pending = None
+        n = self.env.num_envs
+        self.env_steps += rollout.steps * n
+        dt = max(time.time() - self._rollout_t0, 1e-9)
         self.wall_time += dt
+        a = self.annealer
+        sr, ang = rollout.successes, rollout.final_angles
         m: dict[str, float] = {
-            "epoch": epoch,
+            "epoch": it,
             "env_steps": self.env_steps,
             "wall_time": self.wall_time,
-            "fps": steps * self.env.num_envs / dt,
-            "episodes": len(lengths),
-            "success_rate": float(np.mean(successes)) if successes else math.nan,
+            "fps": rollout.steps * n / dt,
+            "episodes": len(rollout.lengths),
+            "success_rate": float(np.mean(sr)) if sr else math.nan,
             "success_rate_recent": float(np.mean(self._success_window)) if self._success_window else math.nan,
-            "final_angle": float(np.mean(angles)) if angles else math.nan,
+            "final_angle": float(np.mean(ang)) if ang else math.nan,
             "episode_length": mean_len,
-            "w_imi": self.annealer.w_imi,
-            "w_bc": self.annealer.w_bc,
+            "w_imi": a.w_imi,
+            "w_bc": a.w_bc,
             "annealed": float(annealed),
-            "anneal_r_bar": self.annealer.r_bar if self.annealer.r_bar is not None else math.nan,
-            "anneal_l_bar": self.annealer.l_bar if self.annealer.l_bar is not None else math.nan,
-            **{f"anneal_cond_{k}": float(v) for k, v in cond.items()},
-            **{f"reward_{k}": v / steps for k, v in sums.items()},
+            "anneal_r_bar": a.r_bar if a.r_bar is not None else math.nan,
+            "anneal_l_bar": a.l_bar if a.l_bar is not None else math.nan,
+            **{f"anneal_cond_{k}": float(v) for k, v in a.last_conditions.items()},
+            **{f"reward_{k}": v for k, v in rollout.reward_means().items()},
             **{f"loss_{k}": v for k, v in losses.items()},
             "learning_rate": float(self.alg.learning_rate),
         }
         self.iteration += 1
-        return m
+        append_metrics(self.run_dir, m)
+        self._log(m)
+        call = self._call
+        if call is not None:
+            call.out.append(m)
+            if call.progress is not None:
+                with contextlib.redirect_stdout(call.stdout):
+                    call.progress(m)
+        limit = self.cfg.time_limit_s
+        out_of_time = bool(call is not None and limit and time.time() - call.start > limit)
+        at_end = call is not None and call.save_at_end and self.iteration >= call.target
+        if self.iteration % self.cfg.checkpoint_every == 0 or at_end or out_of_time:
+            self.save()
+        if call is not None and out_of_time and self.iteration < call.target:
+            call.stop = True
+
+    def _log(self, m: dict[str, float]) -> None:
+        """The epoch's EaDex metrics (those rsl-rl does not log itself) and, once per writer, the
+        run config (text + TensorBoard hparams) through rsl-rl's log writer."""
+        w = rsl_rl_compat.writer(self.runner)
+        if w is None:
+            return
+        step = int(m["epoch"])
+        if w is not self._config_logged_to:
+            self._config_logged_to = w
+            w.add_text("config", "    " + json.dumps(to_jsonable(self.cfg), indent=2).replace("\n", "\n    "), step)
+            file_writer = getattr(w, "file_writer", None)
+            if file_writer is not None:
+                from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+                for s in hparams_summary(hparams(self.cfg), {"EaDex/success_rate_recent": math.nan}):
+                    file_writer.add_summary(s)
+        for k, v in m.items():
+            if k.startswith(("reward_", "loss_")) or k in ("epoch", "fps", "learning_rate"):
+                continue  # rsl-rl logs these (Reward/*, Loss/*, Performance/*)
+            if isinstance(v, int | float) and math.isfinite(v):
+                w.add_scalar(f"EaDex/{k}", float(v), step)
+
+    # ------------------------------------------------------------------ loop
+    def _learn(self, n: int, progress: Callable[[dict[str, float]], None] | None, save_at_end: bool) -> list[dict]:
+        """``n`` more iterations of rsl-rl's ``OnPolicyRunner.learn`` (fewer when the time limit ends it)."""
+        if n < 1:
+            return []
+        call = _Call(target=self.iteration + n, save_at_end=save_at_end, progress=progress, stdout=sys.stdout)
+        self._call = call
+        rsl_rl_compat.set_iteration(self.runner, self.iteration)
+        try:
+            # rsl-rl prints a block per iteration; EaDex reports through ``progress`` and metrics.jsonl
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.runner.learn(num_learning_iterations=n)
+        except StopTraining:
+            pass
+        finally:
+            self._call = None
+            self._pending = None
+            self.vec.step_in_rollout = 0  # a learn() cut short by an error starts its next rollout afresh
+            rsl_rl_compat.close_writer(self.runner)
+        return call.out
+
+    def train_iteration(self) -> dict[str, float]:
+        """One PPO iteration (rollout + annealing + update, one ``learn(1)``); returns its metrics.
+        Checkpoints only on the ``checkpoint_every`` schedule; :meth:`train` is the usual entry."""
+        return self._learn(1, None, save_at_end=False)[0]
 
     def train(
         self, iterations: int | None = None, progress: Callable[[dict[str, float]], None] | None = None
     ) -> list[dict]:
-        """Run up to ``iterations`` more epochs (default: until cfg.iterations), checkpointing as it goes."""
+        """Run up to ``iterations`` more epochs (default: until cfg.iterations) in one rsl-rl
+        ``learn()``, checkpointing as it goes and at the end; ``progress(metrics)`` after each."""
         target = self.cfg.iterations if iterations is None else self.iteration + iterations
-        out = []
-        start = time.time()
-        writer = self._writer_or_none()
-        while self.iteration < target:
-            m = self.train_iteration()
-            out.append(m)
-            append_metrics(self.run_dir, m)
-            if writer is not None:
-                for k, v in m.items():
-                    if isinstance(v, float) and not math.isnan(v):
-                        writer.add_scalar(k, v, int(m["epoch"]))
-            if progress:
-                progress(m)
-            out_of_time = bool(self.cfg.time_limit_s and time.time() - start > self.cfg.time_limit_s)
-            if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration >= target or out_of_time:
-                self.save()
-            if out_of_time:
-                break
-        if writer is not None:
-            writer.flush()
-        return out
+        return self._learn(target - self.iteration, progress, save_at_end=True)
 
     def policy(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """Deterministic policy: observations (B, obs_dim) -> actions (B, action_dim), any batch B."""
@@ -536,17 +445,25 @@ class Trainer:
 
     def close(self) -> None:
         """Release the env and the log writer."""
-        if self._writer:
-            self._writer.close()
+        rsl_rl_compat.close_writer(self.runner)
         self.env.close()
 
 
-def load_run_config(run_dir: str | Path) -> TrainConfig:
-    """The TrainConfig stored in a run folder."""
-    p = Path(run_dir) / "config.json"
-    if not p.is_file():
-        raise FileNotFoundError(f"{p} not found: {run_dir} is not an EaDex run folder")
-    return config_from_json(json.loads(p.read_text()))
-
-
-__all__ = ["PPOConfig", "TrainConfig", "Trainer", "default_annealing", "load_run_config", "measure_replay"]
+__all__ = [
+    "CALIBRATION_EPISODES",
+    "PAPER_SCALE_ITERATIONS",
+    "PPOConfig",
+    "StopTraining",
+    "TrainConfig",
+    "Trainer",
+    "annealing_schedule",
+    "calibrated_annealing",
+    "config_from_json",
+    "default_annealing",
+    "hparams",
+    "load_run_config",
+    "measure_replay",
+    "prepare_run_dir",
+    "replay_baseline",
+    "to_jsonable",
+]

@@ -1,9 +1,21 @@
-"""Adapter from :class:`~eadex.env.EaDexEnv` to rsl-rl's ``VecEnv`` (TensorDict observations)."""
+"""Adapter from :class:`~eadex.env.EaDexEnv` to rsl-rl's ``VecEnv`` (TensorDict observations).
+
+The adapter is also where EaDex hooks into rsl-rl's ``OnPolicyRunner`` without copying its loop:
+it sees every step, and, told the runner's ``num_steps_per_env``, it knows where each rollout
+starts and ends. Over a rollout it sums the batch-mean reward terms and collects the episodes
+that finished in it — only *whole* ones: an env's first episode after a staggered start
+(:meth:`EaDexEnv.reset_staggered`) began mid-demo and is left out — and hands them to
+``on_rollout_end`` after the rollout's last step (before the PPO update); ``on_rollout_start``
+runs before a rollout's first step. :class:`eadex.train.Trainer` runs the demo annealer there.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -11,27 +23,93 @@ from tensordict import TensorDict
 from eadex.env import EaDexEnv
 
 
+@dataclass
+class RolloutStats:
+    """One rollout of ``steps`` control steps of every env.
+
+    Attributes:
+        steps: control steps per env in the rollout.
+        reward_sums: per reward term (and ``"total"``), the sum over the steps of the batch mean.
+        lengths / successes / final_angles: length (control steps), success (0/1) and final
+            articulation angle (rad) of each whole episode that finished in the rollout.
+    """
+
+    steps: int = 0
+    reward_sums: dict[str, float] = field(default_factory=dict)
+    lengths: list[float] = field(default_factory=list)
+    successes: list[float] = field(default_factory=list)
+    final_angles: list[float] = field(default_factory=list)
+
+    def reward_means(self) -> dict[str, float]:
+        """Per term (and ``"total"``), the mean over the rollout's steps of the batch mean."""
+        return {k: v / max(1, self.steps) for k, v in self.reward_sums.items()}
+
+
 class RslRlVecEnv(VecEnv):
     """rsl-rl view of an EaDexEnv: observation group ``"policy"``, dones = terminated | truncated,
-    ``extras["time_outs"]`` = truncated, ``extras["log"]`` = per-term reward means."""
+    ``extras["time_outs"]`` = truncated, ``extras["log"]`` = per-term batch-mean rewards
+    (``Reward/<term>``, logged by rsl-rl's logger)."""
 
-    def __init__(self, env: EaDexEnv, obs: torch.Tensor | None = None) -> None:
-        """Wrap ``env``; ``obs`` = its current observations if it was just reset, else it is reset here."""
+    def __init__(
+        self,
+        env: EaDexEnv,
+        obs: torch.Tensor | None = None,
+        *,
+        num_steps_per_env: int | None = None,
+        staggered: bool = False,
+        cfg: dict[str, Any] | None = None,
+    ) -> None:
+        """Wrap ``env``; ``obs`` = its current observations if it was just reset, else it is reset
+        here. ``num_steps_per_env``: the runner's rollout length (None: no rollout hooks).
+        ``staggered``: the env was just reset with :meth:`EaDexEnv.reset_staggered` (its first
+        episodes are not whole). ``cfg``: the run's configuration (rsl-rl hands it to W&B / Neptune)."""
+        if num_steps_per_env is not None and num_steps_per_env < 1:
+            raise ValueError(f"num_steps_per_env must be >= 1, got {num_steps_per_env}")
         self.env = env
         self.num_envs = env.num_envs
         self.num_actions = env.action_dim
         self.max_episode_length = env.max_episode_steps
-        self.episode_length_buf = torch.zeros(env.num_envs, dtype=torch.long)
+        self.episode_length_buf = torch.as_tensor(env.stats.length, dtype=torch.long).clone()
         self.device = "cpu"
-        self.cfg = {"hand": env.hand, "object": env.object_name, "backend": env.backend_name}
+        self.cfg = (
+            cfg if cfg is not None else {"hand": env.hand, "object": env.object_name, "backend": env.backend_name}
+        )
+        self.num_steps_per_env = num_steps_per_env
         self._obs = env.reset() if obs is None else obs
         #: info dict of the last step (reward terms, finished episodes)
         self.last_info: dict[str, Any] = {}
+        #: per env: still in its first episode after a staggered start (not a whole episode)
+        self.staggered = np.full(env.num_envs, bool(staggered))
+        #: steps taken in the current rollout (0 at a rollout boundary)
+        self.step_in_rollout = 0
+        #: the current rollout so far
+        self.rollout = RolloutStats()
+        self.on_rollout_start: Callable[[], None] | None = None
+        self.on_rollout_end: Callable[[RolloutStats], None] | None = None
 
     def sync(self) -> None:
         """Re-read observations and episode lengths after the env's state was restored."""
         self._obs = self.env.observe()
-        self.episode_length_buf = torch.as_tensor(self.env.stats.length, dtype=torch.long)
+        self.episode_length_buf = torch.as_tensor(self.env.stats.length, dtype=torch.long).clone()
+
+    def state_dict(self) -> dict[str, Any]:
+        """What a checkpoint needs besides the env's own state: the last observations (what the
+        runner acts on next) and the staggered-start mask."""
+        if self.step_in_rollout:
+            raise RuntimeError(f"state_dict in the middle of a rollout (step {self.step_in_rollout})")
+        return {"obs": self._obs.clone(), "staggered": self.staggered.copy()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` after the env's :meth:`EaDexEnv.load_state_dict`."""
+        self.sync()
+        if state.get("obs") is not None:
+            obs = torch.as_tensor(state["obs"], dtype=torch.float32)
+            if obs.shape != self._obs.shape:
+                raise ValueError(f"vec env state: obs has shape {tuple(obs.shape)}, expected {tuple(self._obs.shape)}")
+            self._obs = obs.clone()
+        self.staggered = np.asarray(state["staggered"], dtype=bool).copy()
+        self.step_in_rollout = 0
+        self.rollout = RolloutStats()
 
     def _wrap(self, obs: torch.Tensor) -> TensorDict:
         return TensorDict({"policy": obs}, batch_size=[self.num_envs])
@@ -42,11 +120,36 @@ class RslRlVecEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Step the wrapped env; returns (obs, rewards, dones, extras)."""
+        if self.step_in_rollout == 0:
+            self.rollout = RolloutStats()
+            if self.on_rollout_start is not None:
+                self.on_rollout_start()
         obs, rew, term, trunc, info = self.env.step(actions)
         self._obs = obs
         dones = term | trunc
-        self.episode_length_buf = torch.as_tensor(self.env.stats.length, dtype=torch.long)
+        self.episode_length_buf = torch.as_tensor(self.env.stats.length, dtype=torch.long).clone()
         self.last_info = info
-        log = {f"/reward/{k}": v.mean() for k, v in info["reward_terms"].items()}
+        self._record(info, rew)
+        log = {f"Reward/{k}": v.mean() for k, v in info["reward_terms"].items()}
         extras = {"time_outs": trunc.to(torch.float32), "log": log}
+        self.step_in_rollout += 1
+        if self.num_steps_per_env is not None and self.step_in_rollout == self.num_steps_per_env:
+            self.step_in_rollout = 0
+            if self.on_rollout_end is not None:
+                self.on_rollout_end(self.rollout)
         return self._wrap(obs), rew, dones.to(torch.long), extras
+
+    def _record(self, info: dict[str, Any], rew: torch.Tensor) -> None:
+        r = self.rollout
+        r.steps += 1
+        for k, v in info["reward_terms"].items():
+            r.reward_sums[k] = r.reward_sums.get(k, 0.0) + float(v.mean())
+        r.reward_sums["total"] = r.reward_sums.get("total", 0.0) + float(rew.mean())
+        fin = info["final"]
+        if fin:
+            ids = fin["env_ids"]
+            whole = ~self.staggered[ids]
+            self.staggered[ids] = False
+            r.lengths += fin["length"][whole].astype(float).tolist()
+            r.successes += fin["success"][whole].astype(float).tolist()
+            r.final_angles += fin["final_angle"][whole].astype(float).tolist()

@@ -13,7 +13,7 @@ from eadex.cli import main
 def test_info_json_lists_hands_objects_backends(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert info["hands"] == ["allegro", "inspire", "xhand"]
+    assert info["hands"] == ["ability", "allegro", "inspire", "xhand"]
     assert info["objects"] == ["box", "mixer", "waffleiron"]
     assert set(info["backends"]["available"]) == {"mujoco", "pybullet", "sapien"}
     assert info["versions"]["mujoco"] and info["versions"]["torch"]
@@ -22,7 +22,7 @@ def test_info_json_lists_hands_objects_backends(capsys: pytest.CaptureFixture[st
 def test_info_text(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info"]) == 0
     out = capsys.readouterr().out
-    assert "hands:      allegro, inspire, xhand" in out and "objects:    box, mixer, waffleiron" in out
+    assert "hands:      ability, allegro, inspire, xhand" in out and "objects:    box, mixer, waffleiron" in out
     assert "not installed" not in out and "lock:" in out
 
 
@@ -74,3 +74,95 @@ def test_eval_baseline_json_has_interval_and_per_episode_angles(
     rep = json.loads(capsys.readouterr().out)
     assert rep["final_angle_deg"] == pytest.approx(res["final_angle_deg"], abs=1e-9)
     assert main(["eval"]) == 1 and "nothing to evaluate" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- eadex train
+def _train_args(tmp_path: Path, run: str, *extra: str) -> list[str]:
+    from eadex.task import hold_demo
+
+    demo = tmp_path / "hold.npz"
+    if not demo.exists():
+        hold_demo("inspire", frames=30).save(demo)
+    small = ["--ppo.num-steps-per-env", "8", "--ppo.num-learning-epochs", "1", "--ppo.num-mini-batches", "1"]
+    args = ["train", "--hand", "inspire", "--demo", str(demo), "--num-envs", "2", "--eval-episodes", "2", "--quiet"]
+    return [*args, "--run-dir", str(tmp_path / run), *small, *extra]
+
+
+def test_train_help_shows_every_section_with_defaults_and_registry_choices(capsys: pytest.CaptureFixture[str]) -> None:
+    from eadex import backends, hands, objects
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--help"])
+    assert e.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())  # argparse wraps lines
+    assert "--backend {" + ",".join(backends.names()) + "}" in out
+    assert f"robot hands: {', '.join(hands.names())}, or a hand folder (default: allegro)" in out
+    assert f"articulated object: {', '.join(objects.names())}, or an imported object folder" in out
+    assert "--ppo.learning-rate FLOAT Adam's (initial) step size. (default: 0.0003)" in out
+    assert "--ppo.schedule {adaptive,fixed}" in out and "--ppo.hidden-dims INT [INT ...]" in out
+    assert "--task.rewards.w-con FLOAT term weights" in out and "(default: 2.5)" in out
+    assert "--task.finger-action {residual,absolute}" in out and "--task.max-episode-steps INT" in out
+    assert "--anneal.window INT L, sliding-window length in epochs (≥ 1). (default: scaled to --iterations" in out
+    assert (
+        "--logger {tensorboard,wandb,neptune}" in out
+        and "--iterations INT PPO iterations (epochs). (default: 60)" in out
+    )
+    assert "--demo NPZ, --demo-path NPZ" in out and "--time-limit SECONDS, --time-limit-s SECONDS" in out
+
+
+def test_train_flags_config_file_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from eadex.train import load_run_config, to_jsonable
+
+    flags = ["--iterations", "2", "--ppo.learning-rate", "1e-4", "--task.rewards.w-con", "2.0", "--anneal.window", "5"]
+    assert main(_train_args(tmp_path, "a", *flags)) == 0
+    out = capsys.readouterr().out
+    assert "annealing calibrated on 4 open-loop replay episodes" in out and "logger: tensorboard" in out
+    a = load_run_config(tmp_path / "a")
+    assert (a.iterations, a.ppo.learning_rate, a.task.rewards.w_con) == (2, 1e-4, 2.0)
+    assert a.annealing is not None and a.annealing.window == 5 and a.annealing.tau_k > 0  # override + calibration
+    assert len((tmp_path / "a" / "metrics.jsonl").read_text().splitlines()) == 2
+    assert list((tmp_path / "a").glob("events.out.tfevents.*"))  # rsl-rl's TensorBoard writer
+
+    # --config of a run (its folder or its config.json) gives the same config; flags override it
+    assert main(["train", "--config", str(tmp_path / "a"), "--run-dir", str(tmp_path / "b"), "--quiet"]
+                + ["--eval-episodes", "2", "--iterations", "1", "--seed", "5"]) == 0  # fmt: skip
+    b = load_run_config(tmp_path / "b")
+    assert "annealing calibrated" not in capsys.readouterr().out  # the saved schedule is used as is
+    assert to_jsonable(b) == {**to_jsonable(a), "iterations": 1, "seed": 5}
+
+    # a JSON subset; a partial annealing section overrides the resolved schedule
+    subset = tmp_path / "subset.json"
+    subset.write_text(
+        json.dumps({"ppo": {"learning_rate": 5e-4}, "annealing": {"window": 7, "tau_k": 0.1, "t_stable": 2}})
+    )
+    assert main(_train_args(tmp_path, "c", "--config", str(subset), "--iterations", "1", "--ppo.gamma", "0.9")) == 0
+    c = load_run_config(tmp_path / "c")
+    assert (c.ppo.learning_rate, c.ppo.gamma, c.ppo.num_steps_per_env) == (5e-4, 0.9, 8)
+    assert c.annealing is not None and (c.annealing.window, c.annealing.tau_k, c.annealing.t_stable) == (7, 0.1, 2.0)
+    assert (c.annealing.e_wait, c.annealing.cooldown) == (10, 5)  # the schedule scaled to 1 iteration (floors)
+
+
+def test_train_errors_are_clear(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("wandb") is None:
+        assert main(_train_args(tmp_path, "w", "--logger", "wandb")) == 1
+        assert "logger 'wandb' needs the Python package 'wandb'" in capsys.readouterr().err
+        assert not (tmp_path / "w").exists()
+    with pytest.raises(SystemExit) as e:
+        main(_train_args(tmp_path, "x", "--ppo.learning-rate", "fast"))
+    assert e.value.code == 2
+    assert "argument --ppo.learning-rate: expected a number, got 'fast'" in capsys.readouterr().err
+    assert main(_train_args(tmp_path, "x", "--ppo.learning-rate", "-1")) == 1
+    assert "PPOConfig.learning_rate must be a finite number > 0, got -1.0" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"ppo": {"learnin_rate": 1e-3}}))
+    assert main(_train_args(tmp_path, "x", "--config", str(bad))) == 1
+    assert "bad.json: config.ppo: unknown keys ['learnin_rate']" in capsys.readouterr().err
+    bad.write_text("{")
+    assert main(_train_args(tmp_path, "x", "--config", str(bad))) == 1
+    assert "not valid JSON" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    assert main(["train", "--resume", str(tmp_path / "x"), "--ppo.learning-rate", "1e-3", "--anneal.window", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "--resume continues" in err and "--ppo.learning-rate, --anneal.window would change it" in err

@@ -53,3 +53,53 @@ def test_unsupported_major_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(rsl_rl_compat, "version", lambda: "7.0.0")
     with pytest.raises(ImportError, match="supports rsl-rl-lib>=5.0,<7"):
         rsl_rl_compat.check_supported()
+
+
+def test_runner_hooks_run_each_iteration_in_order(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """rsl-rl's own OnPolicyRunner.learn drives the rollout: the vec env's rollout hooks and the
+    after-update hook fire once per iteration, in order, numbered from the counter we set; the
+    runner's own (unchecksummed) model files are not written, its TensorBoard log is."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from eadex.env import EaDexEnv
+    from eadex.task import hold_demo
+
+    torch.manual_seed(0)
+    env = EaDexEnv(backend="mujoco", hand="inspire", object="box", demo=hold_demo("inspire", frames=20), num_envs=2)
+    events: list[tuple] = []
+    try:
+        vec = RslRlVecEnv(env, num_steps_per_env=4)
+        vec.on_rollout_start = lambda: events.append(("start", vec.step_in_rollout))
+        vec.on_rollout_end = lambda r: events.append(("end", r.steps, sorted(r.reward_sums)))
+        cfg = PPOConfig(num_steps_per_env=4, num_learning_epochs=1, num_mini_batches=1, hidden_dims=(16,))
+        runner = rsl_rl_compat.make_runner(vec, {**cfg.rsl_rl_cfg(), "logger": "tensorboard"}, str(tmp_path))
+        assert isinstance(runner, OnPolicyRunner)
+        rsl_rl_compat.add_iteration_hook(runner, lambda it, losses, stats: events.append(("update", it, losses)))
+        rsl_rl_compat.set_iteration(runner, 3)  # as after a resume from iteration 3
+        runner.learn(num_learning_iterations=2)
+        rsl_rl_compat.close_writer(runner)
+    finally:
+        env.close()
+    terms = sorted({*env.cfg.rewards.weights(), "total"})
+    assert [e[:2] for e in events] == [("start", 0), ("end", 4), ("update", 3), ("start", 0), ("end", 4), ("update", 4)]
+    assert events[1][2] == terms
+    losses = events[2][2]
+    assert {"surrogate", "value"} <= set(losses) and all(isinstance(v, float) for v in losses.values())
+    assert not list(tmp_path.glob("*.pt")), "the runner wrote its own model files"
+    assert list(tmp_path.glob("events.out.tfevents.*"))
+    assert runner.logger.writer is None  # closed
+
+
+def test_logger_config_and_missing_packages() -> None:
+    import importlib.util
+
+    assert rsl_rl_compat.logger_cfg("tensorboard", "p") == "tensorboard"
+    with pytest.raises(ValueError, match="logger must be one of tensorboard, wandb, neptune, got 'mlflow'"):
+        rsl_rl_compat.logger_cfg("mlflow", "p")
+    for kind, package in (("wandb", "wandb"), ("neptune", "neptune")):
+        if importlib.util.find_spec(package) is None:
+            with pytest.raises(ModuleNotFoundError, match=f"needs the Python package '{package}'.*pip install"):
+                rsl_rl_compat.logger_cfg(kind, "p")
+        else:
+            cfg = rsl_rl_compat.logger_cfg(kind, "p")
+            assert isinstance(cfg, dict) and cfg["project_name"] == "p"

@@ -1,17 +1,22 @@
-"""End to end: PPO trains on MuJoCo, checkpoints, resumes and evaluates; annealer state is kept."""
+"""End to end: PPO trains on MuJoCo through rsl-rl's OnPolicyRunner, checkpoints, resumes and
+evaluates; the annealer is fed each epoch and its weights reach the env; rsl-rl's logger logs the
+run (its own statistics, the EaDex metrics, the config as hparams); the time limit stops cleanly."""
 
 from __future__ import annotations
 
 import json
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
 
 from eadex.checkpoints import load_checkpoint
-from eadex.cli import main
+from eadex.cli import config_args, main
 from eadex.evaluate import evaluate_run
+from eadex.rewards.annealing import AnnealingConfig
+from eadex.runlog import read_metrics
 from eadex.task import hold_demo
 from eadex.train import PPOConfig, TrainConfig, Trainer, config_from_json, load_run_config, to_jsonable
 
@@ -74,6 +79,18 @@ def test_config_json_round_trip_and_unknown_keys(tmp_path: Path) -> None:
     bad["task"]["wrist_scale"] = 1.0
     with pytest.raises(ValueError, match="wrist_scale"):
         config_from_json(bad)
+    bad = to_jsonable(cfg)
+    bad["ppo"]["learning_rate"] = "fast"
+    with pytest.raises(ValueError, match="config.ppo.learning_rate: expected a number, got 'fast'"):
+        config_from_json(bad)
+    with pytest.raises(ValueError, match="PPOConfig.num_mini_batches must be an integer >= 1, got 0"):
+        config_from_json({"ppo": {"num_mini_batches": 0}})
+    with pytest.raises(ValueError, match="TrainConfig.logger must be one of tensorboard, wandb, neptune"):
+        TrainConfig(logger="mlflow")  # type: ignore[arg-type]
+    # a config.json from before the logger fields still loads (defaults)
+    old = to_jsonable(cfg)
+    del old["logger"], old["logger_project"]
+    assert config_from_json(old) == cfg
 
 
 def test_cli_plot(tmp_path: Path) -> None:
@@ -84,3 +101,85 @@ def test_cli_plot(tmp_path: Path) -> None:
     tr.close()
     assert main(["plot", str(run)]) == 0
     assert (run / "training.png").stat().st_size > 1000
+
+
+#: anneal at every epoch (thresholds 0): the weights halve each epoch down to the floors
+EVERY_EPOCH = AnnealingConfig(window=1, e_wait=0, cooldown=0, tau_k=0.0, t_stable=0.0, gamma=0.5)
+
+
+def _events(run: Path) -> Any:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(run))
+    ea.Reload()
+    return ea
+
+
+def test_runner_loop_anneals_into_the_next_rollout_and_logs_the_run(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    cfg = replace(_cfg(tmp_path), iterations=3, annealing=EVERY_EPOCH, checkpoint_every=10)
+    run = tmp_path / "run"
+    tr = Trainer(cfg, run)
+    calls = []
+    real_learn = tr.runner.learn
+    monkeypatch.setattr(tr.runner, "learn", lambda **kw: (calls.append(kw), real_learn(**kw))[1])
+    metrics = tr.train()
+    tr.close()
+    assert calls == [{"num_learning_iterations": 3}]  # one call of rsl-rl's own loop
+    assert [m["epoch"] for m in metrics] == [0, 1, 2]
+    assert [(r["epoch"], r["w_imi"], r["loss_value"]) for r in read_metrics(run)] == [
+        (m["epoch"], m["w_imi"], m["loss_value"]) for m in metrics
+    ]
+    assert [(m["w_imi"], m["w_bc"]) for m in metrics] == [(0.125, 0.125), (0.0625, 0.0625), (0.05, 0.05)]
+    # each rollout's rewards were computed with the weights the annealer set after the previous one
+    w = cfg.task.rewards
+    used = [(0.25, 0.25)] + [(m["w_imi"], m["w_bc"]) for m in metrics[:-1]]
+    for m, (w_imi, w_bc) in zip(metrics, used, strict=True):
+        total = (
+            w.w_task * m["reward_task"] + w_imi * m["reward_imi"] + w_bc * m["reward_bc"]
+            + w.w_con * m["reward_con"] - w.w_act * m["reward_act"]
+        )  # fmt: skip
+        assert m["reward_total"] == pytest.approx(total, rel=1e-5)
+        assert m["reward_imi"] > 0.01  # so the identity above tells the weights apart
+    # rsl-rl's logger: its own statistics, the per-term rewards it got from the vec env, the EaDex metrics
+    ea = _events(run)
+    tags = set(ea.Tags()["scalars"])
+    assert {"Loss/surrogate", "Loss/value", "Reward/con", "Reward/imi", "EaDex/w_imi", "EaDex/anneal_cond_wait"} <= tags
+    assert [e.step for e in ea.Scalars("EaDex/w_imi")] == [0, 1, 2]
+    assert [e.value for e in ea.Scalars("EaDex/w_imi")] == pytest.approx([m["w_imi"] for m in metrics])
+    assert [e.value for e in ea.Scalars("Reward/imi")] == pytest.approx([m["reward_imi"] for m in metrics], rel=1e-5)
+    assert [e.value for e in ea.Scalars("Loss/surrogate")] == pytest.approx([m["loss_surrogate"] for m in metrics])
+    # ... and the full run config, as text and as TensorBoard hparams
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    content = ea.PluginTagToContent("hparams")["_hparams_/session_start_info"]
+    hp = plugin_data_pb2.HParamsPluginData.FromString(content).session_start_info.hparams
+    assert hp["ppo.num_steps_per_env"].number_value == 8 and hp["hand"].string_value == "inspire"
+    assert hp["annealing.gamma"].number_value == 0.5 and hp["task.rewards.w_con"].number_value == w.w_con
+    assert set(hp) == set(config_args.flatten(to_jsonable(cfg)))
+    assert "config/text_summary" in ea.Tags()["tensors"]
+
+
+def test_time_limit_stops_after_a_checkpoint_and_resume_continues(tmp_path: Path) -> None:
+    cfg = replace(_cfg(tmp_path), iterations=3, annealing=EVERY_EPOCH, checkpoint_every=10, time_limit_s=1e-3)
+    run = tmp_path / "run"
+    tr = Trainer(cfg, run)
+    out = tr.train()
+    tr.close()
+    assert [m["epoch"] for m in out] == [0] and tr.iteration == 1  # stopped after the first iteration ...
+    assert (run / "checkpoints" / "ckpt_000001.pt").is_file()  # ... with a checkpoint
+    assert tr.runner.logger.writer is None
+    resumed = Trainer(replace(cfg, time_limit_s=None), run, resume=True)
+    assert resumed.iteration == 1 and resumed.annealer.state_dict() == tr.annealer.state_dict()
+    resumed.train()
+    resumed.close()
+    assert [m["epoch"] for m in read_metrics(run)] == [0, 1, 2]
+
+
+def test_missing_logger_package_is_a_clear_error_before_any_file(tmp_path: Path) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("wandb") is not None:
+        pytest.skip("wandb is installed")
+    with pytest.raises(ModuleNotFoundError, match="logger 'wandb' needs the Python package 'wandb'"):
+        Trainer(replace(_cfg(tmp_path), logger="wandb"), tmp_path / "run")
+    assert not (tmp_path / "run").exists()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,38 +24,201 @@ def _line(label: str, res: dict[str, Any]) -> str:
     )
 
 
+#: run-level fields a resumed run may change (the rest would make it a different run)
+RESUMABLE = ("iterations", "time_limit_s", "checkpoint_every", "keep_checkpoints", "logger", "logger_project")
+#: flag names of config sections that differ from their field name
+RENAME = {"annealing": "anneal"}
+#: ``eadex train``'s own default budget (TrainConfig's is 100)
+CLI_ITERATIONS = 60
+
+
+def _existing_or(names: Any, what: str) -> Any:
+    """argparse type: a registry name, or the path of an existing folder/file (hand or object folder)."""
+
+    def convert(s: str) -> str:
+        known = names()
+        if s in known or Path(s).exists():
+            return s
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(known)} or {what}, got {s!r}")
+
+    convert.__name__ = what
+    return convert
+
+
+def _field_opts() -> dict[str, Any]:
+    """Per-field flag options of ``eadex train``: registry choices, the legacy flag names, and the
+    annealing defaults as a run resolves them."""
+    from eadex import backends, hands, objects
+    from eadex.cli.config_args import FieldOpts
+    from eadex.train import annealing_schedule
+
+    window, e_wait, cooldown = annealing_schedule(CLI_ITERATIONS)
+    scaled = f"scaled to --iterations (%s for {CLI_ITERATIONS})"
+    return {
+        "hand": FieldOpts(
+            type=_existing_or(hands.names, "a hand folder"),
+            metavar="HAND",
+            help=f"robot hands: {', '.join(hands.names())}, or a hand folder",
+        ),
+        "object": FieldOpts(
+            type=_existing_or(objects.names, "an imported object folder"),
+            metavar="OBJECT",
+            help=f"articulated object: {', '.join(objects.names())}, or an imported object folder",
+        ),
+        "backend": FieldOpts(choices=backends.names(), help="simulator"),
+        "iterations": FieldOpts(default=str(CLI_ITERATIONS)),
+        "demo_path": FieldOpts(flags=("--demo", "--demo-path"), metavar="NPZ", default="the built-in demo"),
+        "time_limit_s": FieldOpts(flags=("--time-limit", "--time-limit-s"), metavar="SECONDS"),
+        "task.finger_action": FieldOpts(choices=("residual", "absolute")),
+        "task.nonfinite_actions": FieldOpts(choices=("raise", "zero")),
+        "annealing.window": FieldOpts(default=scaled % window),
+        "annealing.e_wait": FieldOpts(default=scaled % e_wait),
+        "annealing.cooldown": FieldOpts(default=scaled % cooldown),
+        "annealing.tau_k": FieldOpts(default="calibrated: 0.6 x the open-loop demo replay's contact reward"),
+        "annealing.t_stable": FieldOpts(default="calibrated: 0.9 x the open-loop demo replay's episode length"),
+        "annealing.w_imi_init": FieldOpts(default="--task.rewards.w-imi"),
+        "annealing.w_bc_init": FieldOpts(default="--task.rewards.w-bc"),
+    }
+
+
+def _add_config_flags(p: argparse.ArgumentParser) -> None:
+    """One flag per field of the run's config (:mod:`eadex.cli.config_args`)."""
+    from eadex.cli.config_args import add_arguments
+    from eadex.train import TrainConfig
+
+    add_arguments(p, TrainConfig, opts=_field_opts(), rename=RENAME)
+
+
+class _TrainParser(argparse.ArgumentParser):
+    """``eadex train``'s parser: its config flags need the config dataclasses (which import torch),
+    so they are added when ``train`` is parsed or its help shown, not whenever ``eadex`` starts."""
+
+    _populated = False
+
+    def _populate(self) -> None:
+        if not self._populated:
+            self._populated = True
+            _add_config_flags(self)
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:  # type: ignore[override]
+        self._populate()
+        return super().parse_known_args(args, namespace)
+
+    def format_help(self) -> str:
+        self._populate()
+        return super().format_help()
+
+    def format_usage(self) -> str:
+        self._populate()
+        return super().format_usage()
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """The JSON object of ``--config`` (a run folder means its ``config.json``): all of a run's
+    config, or any subset of its fields. Checked against the config's fields and types here."""
+    from eadex.cli.config_args import build
+    from eadex.train import TrainConfig
+
+    p = Path(path)
+    if p.is_dir():
+        p = p / "config.json"
+    if not p.is_file():
+        raise FileNotFoundError(f"--config {path}: no such file")
+    try:
+        data = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"--config {p}: not valid JSON ({e})") from e
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {p}: expected a JSON object of config fields, got {type(data).__name__}")
+    checked, ann = _split_annealing(dict(data))
+    build(TrainConfig, checked, f"{p}: config")
+    if ann:
+        _check_annealing(ann, f"{p}: config.annealing")
+    return data
+
+
+def _split_annealing(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """(config without a *partial* annealing section, that section): a partial section holds
+    overrides laid on the schedule the run resolves; a complete one (a saved run's) stays."""
+    from dataclasses import fields
+
+    from eadex.rewards.annealing import AnnealingConfig
+
+    ann = data.get("annealing")
+    if isinstance(ann, dict) and set(ann) != {f.name for f in fields(AnnealingConfig)}:
+        data = {k: v for k, v in data.items() if k != "annealing"}
+        return data, ann
+    return data, None
+
+
+def _check_annealing(over: dict[str, Any], where: str) -> None:
+    from eadex.cli.config_args import build
+    from eadex.rewards.annealing import AnnealingConfig
+    from eadex.rewards.config import RewardConfig
+    from eadex.train import default_annealing, to_jsonable
+
+    build(AnnealingConfig, {**to_jsonable(default_annealing(RewardConfig(), CLI_ITERATIONS)), **over}, where)
+
+
+def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
+    """A new run's (TrainConfig, annealing overrides) from ``eadex train``'s arguments: the
+    defaults, then ``--config FILE``, then every config flag given."""
+    from eadex.cli.config_args import build, merge, overrides
+    from eadex.train import TrainConfig
+
+    data: dict[str, Any] = {"iterations": CLI_ITERATIONS}
+    if args.config:
+        data = merge(data, read_config_file(args.config))
+    data = merge(data, overrides(args))
+    data, ann = _split_annealing(data)
+    if args.no_anneal:
+        ann = {**(ann or {}), "enabled": False}
+    if ann:
+        _check_annealing(ann, "config.annealing")
+    return build(TrainConfig, data, "config"), ann
+
+
+def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
+    from eadex.cli.config_args import build, flag_name, flatten, overrides
+    from eadex.train import TrainConfig, load_run_config, to_jsonable
+
+    over = flatten(overrides(args))
+    bad = [flag_name(k, RENAME) for k in over if k not in RESUMABLE]
+    bad += ["--config"] * bool(args.config) + ["--no-anneal"] * bool(args.no_anneal)
+    if bad:
+        raise ValueError(
+            f"--resume continues {run_dir} with its own config: {', '.join(bad)} would change it "
+            f"(start a new run from it instead: --config {run_dir / 'config.json'} {' '.join(bad)} ...)"
+        )
+    cfg = load_run_config(run_dir)
+    return build(TrainConfig, {**to_jsonable(cfg), **over}, "config")
+
+
 def _train(args: argparse.Namespace) -> int:
     from eadex.evaluate import evaluate_baseline, evaluate_run
     from eadex.io import atomic_write_text
-    from eadex.train import CALIBRATION_EPISODES, TrainConfig, Trainer, load_run_config
+    from eadex.train import CALIBRATION_EPISODES, Trainer
 
-    if args.resume:
-        run_dir = Path(args.resume)
-        cfg = load_run_config(run_dir)
-        if args.iterations is not None:
-            cfg = replace(cfg, iterations=args.iterations)
-        trainer = Trainer(cfg, run_dir, resume=True)
-        print(trainer.resume_note)
-    else:
-        cfg = TrainConfig(
-            hand=args.hand,
-            object=args.object,
-            backend=args.backend,
-            num_envs=args.num_envs,
-            iterations=args.iterations if args.iterations is not None else 60,
-            seed=args.seed,
-            demo_path=args.demo,
-            time_limit_s=args.time_limit,
-            checkpoint_every=args.checkpoint_every,
-            keep_checkpoints=args.keep_checkpoints,
-        )
-        if args.no_anneal:
-            cfg = replace(cfg, annealing=replace(cfg.resolved_annealing(), enabled=False))
-        run_dir = Path(
-            args.run_dir or f"runs/{cfg.hand}-{cfg.object}-{cfg.backend}-s{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
-        )
-        trainer = Trainer(cfg, run_dir, overwrite=args.overwrite)
+    try:
+        if args.resume:
+            run_dir = Path(args.resume)
+            cfg = _resumed_config(args, run_dir)
+            trainer = Trainer(cfg, run_dir, resume=True)
+            print(trainer.resume_note)
+        else:
+            cfg, ann = train_config_from_args(args)
+            run_dir = Path(
+                args.run_dir
+                or f"runs/{Path(cfg.hand).name}-{Path(cfg.object).name}-{cfg.backend}-s{cfg.seed}-"
+                f"{time.strftime('%Y%m%d-%H%M%S')}"
+            )
+            trainer = Trainer(cfg, run_dir, overwrite=args.overwrite, annealing_overrides=ann)
+    except ModuleNotFoundError as e:  # e.g. --logger wandb without wandb
+        print(f"eadex train: error: {e}", file=sys.stderr)
+        return 1
+    cfg = trainer.cfg
     print(f"run: {run_dir}  ({cfg.hand} × {cfg.object} on {cfg.backend}, {cfg.num_envs} envs, seed {cfg.seed})")
+    print(f"logger: {cfg.logger} (in {run_dir}); config: {run_dir / 'config.json'}")
     env = trainer.env
     print(f"obs_dim {env.obs_dim}  action_dim {env.action_dim}  episode {env.max_episode_steps} steps")
 
@@ -69,11 +232,11 @@ def _train(args: argparse.Namespace) -> int:
         )
 
     if trainer.replay is not None:
-        rp, ann = trainer.replay, trainer.cfg.resolved_annealing()
+        rp, sched = trainer.replay, trainer.cfg.resolved_annealing()
         print(
             f"annealing calibrated on {CALIBRATION_EPISODES} open-loop replay episodes: "
             f"contact reward {rp['reward_con']:.3f}, "
-            f"episode {rp['episode_length']:.0f} steps -> tau_k {ann.tau_k:.4f}, T_stable {ann.t_stable:.0f}"
+            f"episode {rp['episode_length']:.0f} steps -> tau_k {sched.tau_k:.4f}, T_stable {sched.t_stable:.0f}"
         )
     trainer.train(progress=None if args.quiet else progress)
     trainer.close()
@@ -91,7 +254,16 @@ def _eval(args: argparse.Namespace) -> int:
     from eadex.evaluate import evaluate_baseline, evaluate_run
     from eadex.train import TrainConfig
 
-    kw = {"episodes": args.episodes, "num_envs": args.num_envs, "seed": args.seed}
+    kw: dict[str, Any] = {"episodes": args.episodes, "num_envs": args.num_envs, "seed": args.seed}
+    if args.video is not None:
+        from eadex.video import FFmpegNotFoundError, h264_encoder
+
+        try:
+            h264_encoder()  # before the evaluation, not after it
+        except FFmpegNotFoundError as e:
+            print(f"eadex eval: error: --video: {e}", file=sys.stderr)
+            return 1
+        kw.update(video=args.video, video_episodes=args.video_episodes)
     if args.policy:
         if args.run:
             raise ValueError("give either a run folder or --policy, not both")
@@ -106,6 +278,8 @@ def _eval(args: argparse.Namespace) -> int:
     else:
         label = f"{res['hand']} × {res['object']} on {res['backend']}, {res['policy']}"
         print(_line(label, res))
+        for v in res.get("videos", ()):
+            print(f"video: {v['path']} ({v['frames']} frames at {v['fps']:.0f} fps, env {v['env']})")
     return 0
 
 
@@ -160,28 +334,31 @@ def _plot(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add ``train``, ``eval`` and ``plot``."""
-    p = sub.add_parser("train", help="train a policy with PPO + demonstration annealing")
-    p.add_argument("--hand", default="allegro")
-    p.add_argument("--object", default="box", help="built-in object name, or an imported object folder")
-    p.add_argument("--backend", default="mujoco")
-    p.add_argument("--num-envs", type=int, default=16)
-    p.add_argument("--iterations", type=int, default=None, help="PPO iterations (default 60)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--run-dir", default=None)
-    p.add_argument("--demo", default=None, help="a RetargetedDemo .npz (default: the built-in demo)")
-    p.add_argument("--no-anneal", action="store_true", help="fixed demonstration weights (ablation)")
-    p.add_argument("--resume", default=None, metavar="RUN", help="continue a run from its last checkpoint")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run in --run-dir")
-    p.add_argument("--time-limit", type=float, default=None, help="stop training after this many seconds")
-    p.add_argument(
-        "--checkpoint-every",
-        type=int,
-        default=10,
-        help="PPO iterations between checkpoints (a crash loses at most that)",
+    p = sub.add_parser(
+        "train",
+        help="train a policy with PPO (rsl-rl's OnPolicyRunner) + demonstration annealing",
+        usage="eadex train [-h] [--config FILE | --resume RUN] [--run-dir DIR] [--FIELD VALUE ...]",
+        description="Train a policy. Every field of the run's config is a flag (--ppo.*, --task.*, "
+        "--task.rewards.*, --anneal.*); --config FILE starts from a saved config.json (or a JSON subset), "
+        "flags override it. Booleans take true/false, optional fields none, tuples several values.",
     )
-    p.add_argument("--keep-checkpoints", type=int, default=3, help="how many of the newest checkpoints to keep")
-    p.add_argument("--eval-episodes", type=int, default=50, help="evaluation episodes (replay and trained)")
-    p.add_argument("--quiet", action="store_true")
+    p.__class__ = _TrainParser  # config flags on first use (see _TrainParser)
+    g = p.add_argument_group("run folder and evaluation")
+    g.add_argument(
+        "--run-dir", default=None, help="the run folder (default: runs/<hand>-<object>-<backend>-s<seed>-<time>)"
+    )
+    g.add_argument(
+        "--config", default=None, metavar="FILE", help="start from this config.json (or a run folder, or a JSON subset)"
+    )
+    g.add_argument(
+        "--no-anneal", action="store_true", help="fixed demonstration weights (ablation; = --anneal.enabled false)"
+    )
+    g.add_argument("--resume", default=None, metavar="RUN", help="continue a run from its last checkpoint")
+    g.add_argument("--overwrite", action="store_true", help="replace an existing run in --run-dir")
+    g.add_argument(
+        "--eval-episodes", type=int, default=50, help="evaluation episodes (replay and trained) (default: 50)"
+    )
+    g.add_argument("--quiet", action="store_true", help="no per-iteration progress line")
     p.set_defaults(func=_train)
 
     e = sub.add_parser(
@@ -199,6 +376,14 @@ def register(sub: Any) -> None:
     e.add_argument("--num-envs", type=int, default=10)
     e.add_argument("--seed", type=int, default=12345, help="evaluation seed (draws the episodes' set-ups)")
     e.add_argument("--json", action="store_true")
+    e.add_argument(
+        "--video",
+        default=None,
+        metavar="PATH_OR_DIR",
+        help="also film the first evaluated episode(s) as H.264 MP4: a .mp4 path, or a folder (MuJoCo-rendered "
+        "on every backend)",
+    )
+    e.add_argument("--video-episodes", type=int, default=1, help="with --video: how many episodes to film (default 1)")
     e.set_defaults(func=_eval)
 
     pl = sub.add_parser("plot", help="PNG of reward terms, success and annealing weights")

@@ -1,0 +1,301 @@
+"""A training run's configuration: :class:`TrainConfig` (hand, object, backend, budget, seed,
+logger) with the task (:class:`~eadex.task.TaskConfig`, its rewards), PPO (:class:`PPOConfig`) and
+annealing (:class:`~eadex.rewards.annealing.AnnealingConfig`) parts; the default annealing
+schedule for a budget; JSON round trip (``config.json`` of a run folder).
+
+Every field can be set from ``eadex train`` (:mod:`eadex.cli.config_args` derives the flags from
+these dataclasses and their ``Attributes:`` docs). :mod:`eadex.train` re-exports all of it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from eadex.cli import config_args
+from eadex.rewards.annealing import AnnealingConfig
+from eadex.rewards.config import RewardConfig
+from eadex.task import TaskConfig
+
+if TYPE_CHECKING:
+    from eadex.env import EaDexEnv, Mode
+
+#: rsl-rl's activation names (``rsl_rl.utils.resolve_nn_activation``)
+Activation = Literal[
+    "elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish", "identity"
+]
+#: ``TrainConfig.logger``: rsl-rl's log writers
+Logger = Literal["tensorboard", "wandb", "neptune"]
+
+
+def _check(cls: str, name: str, value: Any, ok: bool, expected: str) -> None:
+    if not ok:
+        raise ValueError(f"{cls}.{name} must be {expected}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO and network hyper-parameters (rsl-rl names).
+
+    Attributes:
+        num_steps_per_env: control steps per env in one rollout (one PPO iteration, one epoch).
+        num_learning_epochs / num_mini_batches: passes over each rollout and mini-batches per pass.
+        clip_param: PPO ratio clip. gamma / lam: discount and GAE lambda.
+        value_loss_coef / entropy_coef: weights of the value loss and the entropy bonus.
+        learning_rate: Adam's (initial) step size. max_grad_norm: gradient clip.
+        schedule: ``"adaptive"`` (learning rate follows the KL to ``desired_kl``) or ``"fixed"``.
+        desired_kl: target KL divergence of the adaptive schedule.
+        hidden_dims: hidden layer sizes of actor and critic. activation: their activation.
+        init_std: initial std of the Gaussian policy.
+        zero_init_actor_output: zero the actor's output layer so training starts from the demo
+            replay (residual actions).
+    """
+
+    num_steps_per_env: int = 32
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.0
+    learning_rate: float = 3e-4
+    max_grad_norm: float = 1.0
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    desired_kl: float = 0.01
+    hidden_dims: tuple[int, ...] = (256, 256, 128)
+    activation: Activation = "elu"
+    init_std: float = 0.15
+    zero_init_actor_output: bool = True
+
+    def __post_init__(self) -> None:
+        c = "PPOConfig"
+        for n in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches"):
+            v = getattr(self, n)
+            _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1")
+        for n in ("clip_param", "learning_rate", "max_grad_norm", "desired_kl", "init_std"):
+            v = getattr(self, n)
+            _check(c, n, v, isinstance(v, int | float) and math.isfinite(v) and v > 0, "a finite number > 0")
+        for n in ("value_loss_coef", "entropy_coef"):
+            v = getattr(self, n)
+            _check(c, n, v, isinstance(v, int | float) and math.isfinite(v) and v >= 0, "a finite number >= 0")
+        for n in ("gamma", "lam"):
+            v = getattr(self, n)
+            _check(c, n, v, isinstance(v, int | float) and 0.0 <= v <= 1.0, "a number in [0, 1]")
+        _check(c, "schedule", self.schedule, self.schedule in ("adaptive", "fixed"), "'adaptive' or 'fixed'")
+        acts = Activation.__args__  # type: ignore[attr-defined]
+        _check(c, "activation", self.activation, self.activation in acts, f"one of {', '.join(acts)}")
+        dims = self.hidden_dims
+        ok = isinstance(dims, tuple) and len(dims) > 0 and all(isinstance(d, int) and d >= 1 for d in dims)
+        _check(c, "hidden_dims", dims, ok, "a non-empty tuple of integers >= 1")
+
+    def rsl_rl_cfg(self) -> dict[str, Any]:
+        """The train_cfg dict rsl-rl expects (actor / critic / algorithm / obs_groups)."""
+        model = {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(self.hidden_dims),
+            "activation": self.activation,
+            "obs_normalization": True,
+        }
+        return {
+            "num_steps_per_env": self.num_steps_per_env,
+            "save_interval": 10**9,
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "multi_gpu": None,
+            "actor": {
+                **model,
+                "distribution_cfg": {"class_name": "rsl_rl.modules:GaussianDistribution", "init_std": self.init_std},
+            },
+            "critic": dict(model),
+            "algorithm": {
+                "class_name": "rsl_rl.algorithms:PPO",
+                "num_learning_epochs": self.num_learning_epochs,
+                "num_mini_batches": self.num_mini_batches,
+                "clip_param": self.clip_param,
+                "gamma": self.gamma,
+                "lam": self.lam,
+                "value_loss_coef": self.value_loss_coef,
+                "entropy_coef": self.entropy_coef,
+                "learning_rate": self.learning_rate,
+                "max_grad_norm": self.max_grad_norm,
+                "schedule": self.schedule,
+                "desired_kl": self.desired_kl,
+            },
+        }
+
+
+def calibrated_annealing(rewards: RewardConfig, replay: dict[str, float], iterations: int = 100) -> AnnealingConfig:
+    """:func:`default_annealing` with the thresholds set from the open-loop demo replay on the
+    training backend (:func:`measure_replay`): τ_k = 0.6 × the mean per-step contact reward the
+    simulated hands reach when they follow the demo — the demo's contacts they can physically make,
+    not the ones the human made — and T_stable = 0.9 × the replay's mean episode length: "the
+    (stochastic) policy makes most of the contacts the demo allows and survives about as long"."""
+    return replace(
+        default_annealing(rewards, iterations),
+        tau_k=round(0.6 * replay["reward_con"], 6),
+        t_stable=round(0.9 * replay["episode_length"], 3),
+    )
+
+
+#: the paper-scale schedule (AnnealingConfig's defaults: window 30, wait 100, cooldown 40 epochs),
+#: taken as the values for a budget of this many PPO iterations and scaled linearly below/above it
+PAPER_SCALE_ITERATIONS = 1000
+
+
+def annealing_schedule(iterations: int) -> tuple[int, int, int]:
+    """(window L, e_wait, cooldown C) in epochs for a run of ``iterations`` PPO iterations: the
+    paper-scale values (30, 100, 40) scaled by ``iterations / 1000``, with floors (5, 10, 5) so a
+    short CPU run still averages over several epochs and waits past the noisy start. E.g. 60
+    iterations → (5, 10, 5), at most 10 anneals; 1000 → (30, 100, 40)."""
+    f = max(1, int(iterations)) / PAPER_SCALE_ITERATIONS
+    return max(5, round(30 * f)), max(10, round(100 * f)), max(5, round(40 * f))
+
+
+def default_annealing(rewards: RewardConfig, iterations: int = 100) -> AnnealingConfig:
+    """Annealing schedule for a run of ``iterations`` PPO iterations (:func:`annealing_schedule`);
+    the thresholds are placeholders that :func:`calibrated_annealing` replaces."""
+    window, e_wait, cooldown = annealing_schedule(iterations)
+    return AnnealingConfig(
+        window=window,
+        e_wait=e_wait,
+        cooldown=cooldown,
+        tau_k=0.3,
+        t_stable=30.0,
+        gamma=0.9,
+        w_imi_init=rewards.w_imi,
+        w_bc_init=rewards.w_bc,
+        w_imi_min=0.05,
+        w_bc_min=0.05,
+    )
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        hand / object / backend: the robot hands, the articulated object and the simulator.
+        num_envs: parallel envs. iterations: PPO iterations (epochs). seed: run seed.
+        task: the task (actions, randomisation, rewards). ppo: PPO and network hyper-parameters.
+        annealing: the demo annealing schedule (None: scaled to ``iterations`` and calibrated on
+            the open-loop demo replay when the run starts, then recorded in config.json).
+        checkpoint_every: PPO iterations between checkpoints (a kill -9 loses at most that many).
+        keep_checkpoints: how many of the newest checkpoints are kept.
+        demo_path: a RetargetedDemo ``.npz`` (None: the built-in demo).
+        time_limit_s: stop training after this many seconds (checkpointed; None: no limit).
+        logger: rsl-rl's log writer: ``"tensorboard"``, ``"wandb"`` or ``"neptune"`` (the last
+            two need their package).
+        logger_project: the W&B / Neptune project.
+    """
+
+    hand: str = "allegro"
+    object: str = "box"
+    backend: str = "mujoco"
+    num_envs: int = 16
+    iterations: int = 100
+    seed: int = 0
+    task: TaskConfig = field(default_factory=TaskConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    annealing: AnnealingConfig | None = None
+    checkpoint_every: int = 10
+    keep_checkpoints: int = 3
+    demo_path: str | None = None
+    time_limit_s: float | None = None
+    logger: Logger = "tensorboard"
+    logger_project: str = "eadex"
+
+    def __post_init__(self) -> None:
+        c = "TrainConfig"
+        for n in ("num_envs", "iterations", "checkpoint_every", "keep_checkpoints"):
+            v = getattr(self, n)
+            _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 1, ">= 1")
+        _check(c, "seed", self.seed, isinstance(self.seed, int) and not isinstance(self.seed, bool), "an integer")
+        t = self.time_limit_s
+        _check(c, "time_limit_s", t, t is None or (isinstance(t, int | float) and t > 0), "None or a number > 0")
+        names = Logger.__args__  # type: ignore[attr-defined]
+        _check(c, "logger", self.logger, self.logger in names, f"one of {', '.join(names)}")
+
+    def resolved_annealing(self) -> AnnealingConfig:
+        """The annealing config, defaulting to :func:`default_annealing`."""
+        return self.annealing or default_annealing(self.task.rewards, self.iterations)
+
+    def make_env(
+        self,
+        num_envs: int | None = None,
+        seed: int | None = None,
+        mode: Mode = "train",
+        task: TaskConfig | None = None,
+    ) -> EaDexEnv:
+        """This run's :class:`EaDexEnv` (its demo file, or the built-in demo); arguments override the run's."""
+        from eadex.env import EaDexEnv
+
+        demo = None
+        if self.demo_path:
+            from eadex.demo.retargeted import RetargetedDemo
+
+            demo = RetargetedDemo.load(self.demo_path)
+        return EaDexEnv(
+            backend=self.backend,
+            hand=self.hand,
+            object=self.object,
+            demo=demo,
+            num_envs=self.num_envs if num_envs is None else num_envs,
+            seed=self.seed if seed is None else seed,
+            config=task or self.task,
+            mode=mode,
+        )
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Dataclasses/tuples/paths -> JSON types."""
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, dict):
+        return {k: to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def config_from_json(d: dict[str, Any]) -> TrainConfig:
+    """Inverse of ``to_jsonable(TrainConfig)`` (a subset of the keys is fine: the rest keep their
+    defaults); unknown keys and wrong values are errors naming the field (:func:`config_args.build`)."""
+    cfg: TrainConfig = config_args.build(TrainConfig, d, "config")
+    return cfg
+
+
+def hparams(cfg: TrainConfig) -> dict[str, bool | int | float | str]:
+    """The run config flattened to TensorBoard hparams (``{"ppo.learning_rate": 3e-4, ...}``)."""
+    out: dict[str, bool | int | float | str] = {}
+    for k, v in config_args.flatten(to_jsonable(cfg)).items():
+        out[k] = v if isinstance(v, bool | int | float | str) else json.dumps(v)
+    return out
+
+
+def load_run_config(run_dir: str | Path) -> TrainConfig:
+    """The TrainConfig stored in a run folder."""
+    p = Path(run_dir) / "config.json"
+    if not p.is_file():
+        raise FileNotFoundError(f"{p} not found: {run_dir} is not an EaDex run folder")
+    return config_from_json(json.loads(p.read_text()))
+
+
+__all__ = [
+    "PAPER_SCALE_ITERATIONS",
+    "Activation",
+    "Logger",
+    "PPOConfig",
+    "TrainConfig",
+    "annealing_schedule",
+    "calibrated_annealing",
+    "config_from_json",
+    "default_annealing",
+    "hparams",
+    "load_run_config",
+    "to_jsonable",
+]
