@@ -18,13 +18,26 @@ from eadex.paths import assets_dir
 
 logging.getLogger("yourdfpy").setLevel(logging.ERROR)
 
-CASES = [(name, side) for name in ("allegro", "inspire", "xhand") for side in ("left", "right")]
-N_ACTUATED = {"allegro": 16, "inspire": 6, "xhand": 12}
-N_MIMIC = {"allegro": 0, "inspire": 6, "xhand": 0}
+HANDS = ("ability", "allegro", "inspire", "xhand")
+CASES = [(name, side) for name in HANDS for side in ("left", "right")]
+N_ACTUATED = {"ability": 6, "allegro": 16, "inspire": 6, "xhand": 12}
+N_MIMIC = {"ability": 4, "allegro": 0, "inspire": 6, "xhand": 0}
+WRIST_KP = {"ability": 300.0, "allegro": 350.0, "inspire": 350.0, "xhand": 350.0}
 VENDOR = {
+    "ability": "ability_hand/ability_hand_{side}_6dof.urdf",
     "allegro": "allegro_hand/allegro_hand_{side}.urdf",
     "inspire": "inspire_hand/inspire_hand_{side}.urdf",
     "xhand": "xhand/xhand_{side}.urdf",
+}
+#: vendor joints of the wrist chain DexMachina's Ability URDFs carry (left out by import-hand)
+VENDOR_WRIST = {"ability": 6}
+#: our link name -> the vendor's, where import-hand renamed it
+VENDOR_NAME = {"ability": {"hand_base": "base"}}
+FLEX = {
+    "ability": "middle_q1",
+    "allegro": "joint_5.0",
+    "inspire": "middle_proximal_joint",
+    "xhand": "{side}_hand_mid_joint1",
 }
 GROUPS = {"palm", "thumb", "index", "middle", "ring", "pinky"}
 
@@ -43,7 +56,7 @@ def _vendor(shared: Path, name: str, side: str) -> yourdfpy.URDF:
 
 
 def test_registry_names_and_errors() -> None:
-    assert hands.names() == ("allegro", "inspire", "xhand")
+    assert hands.names() == ("ability", "allegro", "inspire", "xhand")
     with pytest.raises(KeyError, match=r"unknown hand 'nope'.*allegro.*inspire.*xhand"):
         hands.get("nope")
     with pytest.raises(ValueError, match="side must be 'left' or 'right'"):
@@ -53,7 +66,7 @@ def test_registry_names_and_errors() -> None:
 @pytest.mark.parametrize("name,side", CASES)
 def test_urdf_structure(built, name: str, side: str) -> None:
     cfg, robot = built[(name, side)]
-    assert cfg.urdf == assets_dir() / "hands" / f"{name}_{side}.urdf"
+    assert cfg.urdf == assets_dir() / "hands" / name / f"{name}_{side}.urdf"
     assert robot.base_link == "base"
     assert tuple(robot.actuated_joint_names[:6]) == WRIST_JOINTS
     assert sorted(robot.actuated_joint_names[6:]) == sorted(cfg.finger_joints)
@@ -93,7 +106,7 @@ def test_config_matches_urdf(built, name: str, side: str) -> None:
         assert (tag.joint, tag.multiplier, tag.offset) == (m.source, m.multiplier, m.offset)
         assert m.source in cfg.finger_joints
     assert {j.name for j in robot.robot.joints if j.mimic} == set(cfg.mimic_joints)
-    assert cfg.gains_of("wrist_x").kp == 350.0 and cfg.gains_of(cfg.finger_joints[0]) == cfg.gains_fingers
+    assert cfg.gains_of("wrist_x").kp == WRIST_KP[name] and cfg.gains_of(cfg.finger_joints[0]) == cfg.gains_fingers
 
 
 @pytest.mark.parametrize("name,side", CASES)
@@ -114,7 +127,7 @@ def test_palm_mount_orientation(built, name: str, side: str) -> None:
     """Zero wrist: fingers along world +x, palm facing −z, thumb on +y (right) / −y (left)."""
     cfg, robot = built[(name, side)]
     middle = cfg.fingertip_links[2]
-    flex = {"allegro": "joint_5.0", "inspire": "middle_proximal_joint", "xhand": f"{side}_hand_mid_joint1"}[name]
+    flex = FLEX[name].format(side=side)
     robot.update_cfg(np.zeros(robot.num_actuated_joints))
     palm = robot.get_transform(cfg.palm_link, "base")[:3, 3]
     tip0 = robot.get_transform(middle, "base")[:3, 3]
@@ -128,48 +141,51 @@ def test_palm_mount_orientation(built, name: str, side: str) -> None:
 
 
 @pytest.mark.parametrize("name,side", CASES)
-def test_committed_urdf_matches_generator(name: str, side: str) -> None:
-    assert hands.get(name, side).urdf.read_text(encoding="utf-8") == urdfgen.generated_text(name, side)  # type: ignore[arg-type]
-
-
-def test_check_mode_reports_clean_tree() -> None:
-    assert urdfgen.main(["--check"]) == 0
-
-
-@pytest.mark.parametrize("name,side", CASES)
 def test_vendor_urdf_loads(shared: Path, name: str, side: str) -> None:
     vendor = _vendor(shared, name, side)
-    assert vendor.num_actuated_joints == N_ACTUATED[name]
+    assert vendor.num_actuated_joints == N_ACTUATED[name] + VENDOR_WRIST.get(name, 0)
     assert sum(j.mimic is not None for j in vendor.robot.joints) == N_MIMIC[name]
 
 
 @pytest.mark.parametrize("name,side", CASES)
 def test_fk_matches_vendor(shared: Path, built, name: str, side: str) -> None:
-    """Fingertips and keypoints in the palm frame agree with the vendor model within 3 mm."""
+    """Fingertips and keypoints in the palm frame agree with the vendor model within 3 mm (the vendor
+    model coupled by our mimic table, at its own wrist's zero)."""
     cfg, ours = built[(name, side)]
     vendor = _vendor(shared, name, side)
-    assert set(vendor.actuated_joint_names) == set(cfg.finger_joints)
-    frames = [f for f in dict.fromkeys(cfg.fingertip_links + cfg.keypoint_links) if f in vendor.link_map]
-    assert set(cfg.fingertip_links) <= set(frames)
-    lims = np.array([[vendor.joint_map[j].limit.lower, vendor.joint_map[j].limit.upper] for j in cfg.finger_joints])
+    fingers = [j for j in vendor.actuated_joint_names if j not in cfg.finger_joints]
+    assert len(fingers) == VENDOR_WRIST.get(name, 0)
+    assert set(vendor.actuated_joint_names) - set(fingers) == set(cfg.finger_joints)
+    table = {m.joint: m for m in cfg.mimic}
+    for j in vendor.robot.joints:
+        if j.mimic is not None:
+            j.mimic.joint, j.mimic.multiplier, j.mimic.offset = (
+                table[j.name].source,
+                table[j.name].multiplier,
+                table[j.name].offset,
+            )
+    vname = lambda link: VENDOR_NAME.get(name, {}).get(link, link)  # noqa: E731
+    frames = [f for f in dict.fromkeys(cfg.fingertip_links + cfg.keypoint_links) if vname(f) in vendor.link_map]
+    assert set(cfg.fingertip_links) <= set(frames) and len(frames) == len(set(cfg.fingertip_links + cfg.keypoint_links))
+    lims = np.array([[ours.joint_map[j].limit.lower, ours.joint_map[j].limit.upper] for j in cfg.finger_joints])
     rng = np.random.default_rng(1234)
     worst = 0.0
     for _ in range(100):
         q = dict(zip(cfg.finger_joints, rng.uniform(lims[:, 0], lims[:, 1])))
         wrist = dict(zip(WRIST_JOINTS, rng.uniform(-0.5, 0.5, 6)))
         ours.update_cfg({**q, **wrist})
-        vendor.update_cfg(q)
+        vendor.update_cfg({**q, **dict.fromkeys(fingers, 0.0)})
         for f in frames:
             a = ours.get_transform(f, cfg.palm_link)[:3, 3]
-            b = vendor.get_transform(f, cfg.palm_link)[:3, 3]
+            b = vendor.get_transform(vname(f), vname(cfg.palm_link))[:3, 3]
             worst = max(worst, float(np.linalg.norm(a - b)))
     print(f"FK max error {name}/{side}: {worst * 1e3:.6f} mm")
     assert worst < 3e-3
 
 
-@pytest.mark.parametrize("side", ["left", "right"])
-def test_mimic_joints_follow_source(built, side: str) -> None:
-    cfg, robot = built[("inspire", side)]
+@pytest.mark.parametrize("name,side", [c for c in CASES if N_MIMIC[c[0]]])
+def test_mimic_joints_follow_source(built, name: str, side: str) -> None:
+    cfg, robot = built[(name, side)]
     rng = np.random.default_rng(7)
     for m in cfg.mimic:
         src = robot.joint_map[m.source]
@@ -234,9 +250,9 @@ def test_description_rejects_bad_links_and_chained_mimic() -> None:
     links = tuple(Link(n, good) for n in "abcd")
     with pytest.raises(ValueError, match="joint 'm': mimic source 'k' is itself a mimic"):
         urdfgen.to_urdf(_tiny(chain, links))
-    capsule = (("capsule", (0.01, 0.02), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),)
     with pytest.raises(ValueError, match=r"link 'x': expected box .* or sphere .*got capsule"):
-        urdfgen.link_from_row("x", (0.01, (0.0, 0.0, 0.0), (1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0), capsule))
+        urdfgen.geometry("capsule", (0.01, 0.02), "link 'x'")
+    assert urdfgen.geometry("cylinder", (0.01, 0.02), "link 'x'") == urdfgen.Cylinder(0.01, 0.02)
 
 
 @pytest.mark.parametrize("name,side", CASES)

@@ -283,8 +283,8 @@ def test_pybullet_two_roots_no_segfault(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- what ships, and the vendor hands, pass
 def test_shipped_assets_pass(capsys: pytest.CaptureFixture[str]) -> None:
-    urdfs = sorted((assets_dir() / "hands").glob("*.urdf"))
-    assert len(urdfs) == 6
+    urdfs = sorted((assets_dir() / "hands").glob("*/*.urdf"))
+    assert len(urdfs) == 8  # 4 hand folders (eadex.hands.names()) x left, right
     for p in urdfs:
         model = load_urdf(p)
         assert model.root == "base" and not model.warnings
@@ -295,7 +295,7 @@ def test_shipped_assets_pass(capsys: pytest.CaptureFixture[str]) -> None:
         assert all(m.kind == "collision" and m.path is not None and m.path.is_file() for m in model.meshes)
     assert cli_main(["assets", "check", str(assets_dir())]) == 0
     out = capsys.readouterr().out
-    assert "FAIL" not in out and "12 file(s) checked, 0 with defects" in out
+    assert "FAIL" not in out and "18 file(s) checked, 0 with defects" in out  # + the 4 hand specs
 
 
 def test_vendor_hands_pass(shared: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -18,13 +18,29 @@ from pathlib import Path
 from typing import Any
 
 
-def register(sub: Any) -> None:
-    """Add the ``retarget`` and ``demos`` subcommands."""
+def hand_arg(value: str) -> str:
+    """argparse type of ``--hand``: a registered hand name or a hand folder (``spec.yaml`` in it)."""
     from eadex import hands
 
+    if value in hands.names() or hands.is_hand_dir(value):
+        return value
+    raise argparse.ArgumentTypeError(
+        f"unknown hand {value!r}: choose from {', '.join(hands.names())}, or give a hand folder (spec.yaml)"
+    )
+
+
+def hand_help() -> str:
+    """``--hand`` help listing the registry's hands."""
+    from eadex import hands
+
+    return f"robot hand: {{{','.join(hands.names())}}}, or a hand folder made by `eadex assets import-hand`"
+
+
+def register(sub: Any) -> None:
+    """Add the ``retarget`` and ``demos`` subcommands."""
     p = sub.add_parser("retarget", help="retarget a human sequence to a robot hand", description=__doc__)
     p.add_argument("sequence", help="processed ARCTIC .npy, or raw DIR/NAME[.mano.npy]")
-    p.add_argument("--hand", required=True, choices=hands.names())
+    p.add_argument("--hand", required=True, type=hand_arg, metavar="HAND", help=hand_help())
     p.add_argument("--side", default="both", choices=("left", "right", "both"))
     p.add_argument("--object", default=None, help="built-in object asset of a raw sequence")
     p.add_argument(
@@ -49,13 +65,13 @@ def register(sub: Any) -> None:
     ls = dsub.add_parser("list", help="list built-in demos and their cache state")
     ls.set_defaults(func=_demos_list)
     b = dsub.add_parser("build", help="build (and cache) built-in demos")
-    b.add_argument("--hand", default=None)
+    b.add_argument("--hand", default=None, type=hand_arg, metavar="HAND", help=f"{hand_help()} (default: all built-in)")
     b.add_argument("--object", default=None)
     b.add_argument("--rebuild", action="store_true", help="ignore the cache")
     b.add_argument("--regenerate-data", action="store_true", help="rewrite the packaged human sequences first")
     b.set_defaults(func=_demos_build)
     s = dsub.add_parser("show", help="quality report (and optional replay) of one built-in demo")
-    s.add_argument("hand")
+    s.add_argument("hand", type=hand_arg, metavar="HAND", help=hand_help())
     s.add_argument("object")
     s.add_argument("--replay", action="store_true", help="replay open-loop in MuJoCo and print the lid angle")
     s.add_argument("--json", action="store_true")

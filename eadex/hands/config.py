@@ -1,7 +1,9 @@
 """Typed robot-hand configuration: the one place every backend, retargeter and reward reads.
 
-Each built-in hand (``eadex/hands/<name>.py``) returns a :class:`HandConfig` per side. Joint
-names are the URDF's (unprefixed); a scene qualifies them as ``"{side}/{name}"``.
+Every hand is a folder holding a spec file (``spec.yaml``, :mod:`eadex.hands.spec`) and its two
+collision-primitive URDFs; :func:`eadex.hands.spec.load_hand_spec` turns it into a
+:class:`HandConfig` per side. Joint names are the URDF's (unprefixed); a scene qualifies them as
+``"{side}/{name}"``.
 """
 
 from __future__ import annotations
@@ -43,11 +45,23 @@ class Mimic:
 
 
 @dataclass(frozen=True)
+class RetargetAlignment:
+    """Wrist alignment of the retargeter (:mod:`eadex.demo.retarget`): the grasp anchor (m) in the
+    human knuckle frame that scaling keeps fixed, an extra rotation (rpy, rad) of the robot knuckle
+    frame, and whether the lateral scale is the robot/human knuckle-spread ratio (else
+    ``retarget_scale``, e.g. for a hand whose knuckles are much wider apart than a human's)."""
+
+    anchor: tuple[float, float, float] = (0.05, 0.03, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lateral_from_spread: bool = True
+
+
+@dataclass(frozen=True)
 class HandConfig:
     """Everything about one robot hand on one side.
 
     Attributes:
-        name: hand family (``"allegro"``, ``"inspire"``, ``"xhand"``).
+        name: hand family (``"allegro"``, ``"inspire"``, ``"xhand"``, ``"ability"``, or a spec's name).
         side: ``"left"`` or ``"right"``.
         urdf: path of the collision-only URDF (6 wrist joints + fingers).
         finger_joints: actuated finger joints, in action order.
@@ -62,6 +76,7 @@ class HandConfig:
         retarget_scale: robot/human length ratio for wrist->fingertip vectors.
         mano_to_palm: fixed transform (xyz m, wxyz) of the robot palm frame expressed in the
             MANO wrist frame: T_world_palm = T_world_manowrist @ mano_to_palm.
+        retarget_alignment: the retargeter's wrist alignment (:class:`RetargetAlignment`).
     """
 
     name: str
@@ -82,6 +97,7 @@ class HandConfig:
         (0.0, 0.0, 0.0),
         (1.0, 0.0, 0.0, 0.0),
     )
+    retarget_alignment: RetargetAlignment = RetargetAlignment()
 
     @property
     def wrist_joints(self) -> tuple[str, ...]:

@@ -1,4 +1,4 @@
-"""A small typed robot description and a URDF writer for the built-in hands.
+"""A small typed robot description and the URDF writer of the hand assets.
 
 A :class:`RobotDesc` is links (inertial + primitive collision shapes: box, cylinder, sphere) and
 joints (origin, axis, limits, mimic). :func:`to_urdf` validates it and renders deterministic,
@@ -6,29 +6,27 @@ collision-only URDF text (no ``<visual>``); :func:`write_urdf` saves it atomical
 :func:`with_wrist` prepends the 6-DoF virtual wrist every hand starts with (see
 :data:`eadex.hands.config.WRIST_JOINTS`): root ``base`` (fixed to the world by the simulator),
 prismatic ``wrist_x/y/z`` (±1 m), revolute ``wrist_roll/pitch/yaw`` (±6.2 rad) through 10 g dummy
-links, then a fixed ``palm_mount`` into the hand's palm link. Each hand module picks the mount
-rotation so that at zero wrist joints its fingers point along world +x and its palm faces −z,
-on both sides; the palm link's origin is the vendor hand base, so wrist joint values are the palm
-origin's world position and ``Rx(roll) Ry(pitch) Rz(yaw)`` times the fixed mount rotation.
+links, then a fixed ``palm_mount`` into the hand's palm link. Each hand spec picks the mount
+rotation (``mount_rpy``) so that at zero wrist joints its fingers point along world +x and its palm
+faces −z, on both sides; the palm link's origin is the vendor hand base, so wrist joint values are
+the palm origin's world position and ``Rx(roll) Ry(pitch) Rz(yaw)`` times the fixed mount rotation.
 
-``python -m eadex.hands.urdfgen [--check]`` rewrites (or, with ``--check``, compares) all
-``assets/hands/{name}_{side}.urdf`` files from the hand modules.
+``eadex assets import-hand`` (:mod:`eadex.hands.importer`) builds a :class:`RobotDesc` from vendor
+URDFs and a hand spec and writes the hand folder's URDFs with :func:`write_urdf`.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-from eadex.hands.config import SIDES, WRIST_JOINTS, Side
+from eadex.hands.config import WRIST_JOINTS
 from eadex.io import atomic_write_text
-from eadex.paths import assets_dir
 
 Vec3 = tuple[float, float, float]
 #: Inertia tensor entries (ixx, iyy, izz, ixy, ixz, iyz) in kg·m² about the centre of mass.
@@ -374,32 +372,12 @@ def with_wrist(
     return RobotDesc(name, tuple(wrist_links) + tuple(links), tuple(wrist_joints) + (mount,) + tuple(joints))
 
 
-#: A vendor joint as transcribed: name, type, parent, child, origin xyz, origin rpy, axis and
-#: (lower, upper, velocity) for movable joints (None for fixed ones).
-JointRow = tuple[str, JointType, str, str, Vec3, Vec3, Vec3, "tuple[float, float, float] | None"]
-
-
-def joints_from_rows(rows: Iterable[JointRow], effort: float, mimic: dict[str, MimicTag]) -> tuple[Joint, ...]:
-    """Joints from transcribed rows; every movable joint gets ``effort`` and its ``mimic`` tag, if any."""
-    out = []
-    for name, kind, parent, child, xyz, rpy, axis, lim in rows:
-        limit = None if lim is None else Limit(lim[0], lim[1], effort, lim[2])
-        out.append(Joint(name, kind, parent, child, Origin(xyz, rpy), axis, limit, mimic.get(name)))
-    unknown = set(mimic) - {j.name for j in out}
-    if unknown:
-        raise ValueError(f"mimic table names joints that do not exist: {sorted(unknown)}")
-    return tuple(out)
-
-
-#: A vendor link as transcribed: mass, COM, inertia (ixx, iyy, izz, ixy, ixz, iyz) and collision
-#: shapes ``(kind, dims, xyz, rpy)`` with kind box (size), cylinder (radius, length) or sphere (radius).
-CollisionRow = tuple[str, tuple[float, ...], Vec3, Vec3]
-LinkRow = tuple[float, Vec3, Inertia6, tuple[CollisionRow, ...]]
-#: Lightest link with collision geometry (kg); lighter vendor links are scaled up to it.
+#: Lightest link with collision geometry (kg); the importer scales lighter vendor links up to it.
 MIN_LINK_MASS = 0.005
 
 
-def _geometry(kind: str, dims: tuple[float, ...], where: str) -> Geometry:
+def geometry(kind: str, dims: Sequence[float], where: str) -> Geometry:
+    """A primitive from its kind and dimensions: box (3 sizes), cylinder (radius, length), sphere (radius)."""
     if kind == "box" and len(dims) == 3:
         return Box((dims[0], dims[1], dims[2]))
     if kind == "cylinder" and len(dims) == 2:
@@ -407,18 +385,8 @@ def _geometry(kind: str, dims: tuple[float, ...], where: str) -> Geometry:
     if kind == "sphere" and len(dims) == 1:
         return Sphere(dims[0])
     raise ValueError(
-        f"{where}: expected box (3 sizes), cylinder (radius, length) or sphere (radius), got {kind} {dims}"
+        f"{where}: expected box (3 sizes), cylinder (radius, length) or sphere (radius), got {kind} {tuple(dims)}"
     )
-
-
-def link_from_row(name: str, row: LinkRow) -> Link:
-    """A link from a transcribed row; a vendor mass below :data:`MIN_LINK_MASS` is scaled up to it."""
-    mass, com, inertia, shapes = row
-    inertial = Inertial(mass, inertia, com)
-    if shapes and mass < MIN_LINK_MASS:
-        inertial = inertial.with_mass(MIN_LINK_MASS)
-    cols = tuple(Collision(_geometry(k, d, f"link {name!r}"), Origin(xyz, rpy)) for k, d, xyz, rpy in shapes)
-    return Link(name, inertial, cols)
 
 
 def fingertip_link(name: str, tip_xyz: Vec3, flex_axis: Vec3, radius: float, mass: float = MIN_LINK_MASS) -> Link:
@@ -432,55 +400,3 @@ def fingertip_link(name: str, tip_xyz: Vec3, flex_axis: Vec3, radius: float, mas
     centre = tuple(float(v) for v in -radius * d / np.linalg.norm(d))
     c3 = (centre[0], centre[1], centre[2])
     return Link(name, sphere_inertial(mass, radius, c3), (Collision(Sphere(radius), Origin(c3)),))
-
-
-def collision_groups(desc: RobotDesc, group_of: Callable[[str], str]) -> dict[str, str]:
-    """``link -> group`` for every link of ``desc`` that has collision geometry."""
-    return {lk.name: group_of(lk.name) for lk in desc.links if lk.collisions}
-
-
-def builtin_builders() -> dict[str, Callable[[Side], RobotDesc]]:
-    """``name -> description(side)`` of every built-in hand module."""
-    from eadex.hands import allegro, inspire, xhand
-
-    return {"allegro": allegro.description, "inspire": inspire.description, "xhand": xhand.description}
-
-
-def urdf_path(name: str, side: Side) -> Path:
-    """Where the generated URDF of hand ``name`` on ``side`` lives."""
-    return assets_dir() / "hands" / f"{name}_{side}.urdf"
-
-
-def generated_text(name: str, side: Side) -> str:
-    """Fresh URDF text of a built-in hand (what ``main`` writes)."""
-    if name not in builtin_builders():
-        raise KeyError(f"unknown hand {name!r}; known hands: {sorted(builtin_builders())}")
-    comment = f"Generated by `python -m eadex.hands.urdfgen` from eadex/hands/{name}.py; do not edit."
-    return to_urdf(builtin_builders()[name](side), comment)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite all built-in hand URDFs (or report drift with ``--check``); returns an exit code."""
-    ap = argparse.ArgumentParser(prog="python -m eadex.hands.urdfgen", description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="only compare the committed files; exit 1 on drift")
-    args = ap.parse_args(argv)
-    stale = []
-    for name in sorted(builtin_builders()):
-        for side in SIDES:
-            path, text = urdf_path(name, side), generated_text(name, side)
-            if args.check:
-                if not path.is_file() or path.read_text(encoding="utf-8") != text:
-                    stale.append(str(path))
-            else:
-                atomic_write_text(path, text)
-                print(f"wrote {path}")
-    for p in stale:
-        print(f"stale: {p} (run python -m eadex.hands.urdfgen)")
-    return 1 if stale else 0
-
-
-if __name__ == "__main__":
-    # Run the canonical module's main: the hand modules import ``eadex.hands.urdfgen``, not ``__main__``.
-    from eadex.hands.urdfgen import main as _main
-
-    raise SystemExit(_main())
