@@ -35,6 +35,7 @@ COLUMNS = (
     "ci_high",
     "final_angle_mean_deg",
     "add_auc3",
+    "diverged",
 )
 
 
@@ -81,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                     "ci_high": hi,
                     "final_angle_mean_deg": r["final_angle_mean_deg"],
                     "add_auc3": r.get("add_auc3"),
+                    "diverged": r.get("diverged"),
                 }
             )
             print(
@@ -98,12 +100,13 @@ def main(argv: list[str] | None = None) -> int:
         f"# {args.policy} baseline of the built-in tasks ({args.variant} demos)\n\n",
         f"`{args.policy}` policy on {args.backend}, {args.episodes} episodes per task (evaluation seed {args.seed}, "
         "seeded set-up randomisation: object ±2 cm / ±15°, start-pose noise), success = on the platform "
-        "throughout and final lid angle > 45°; 95% Wilson intervals.\n\n",
+        "throughout and final lid angle > 45°; 95% Wilson intervals; `diverged`: episodes ended by a simulation "
+        "that blew up (counted as failures).\n\n",
         C.info_block(C.machine_info()),
         C.markdown_table(
             rows,
             list(COLUMNS),
-            ["hand", "object", "policy", "episodes", "success", "CI low", "CI high", "angle °", "ADD-AUC3"],
+            ["hand", "object", "policy", "episodes", "success", "CI low", "CI high", "angle °", "ADD-AUC3", "diverged"],
         ),
         f"\nMean over the {len(rows)} tasks: {mean * 100:.1f}% (pooled {k}/{n} episodes, 95% CI "
         f"{lo * 100:.1f}–{hi * 100:.1f}%).\n",

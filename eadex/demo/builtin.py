@@ -70,8 +70,7 @@ def _check(hand: str, obj: str) -> None:
         raise KeyError(f"no built-in demo for object {obj!r}; known: {list(OBJECTS)}")
     from eadex import hands
 
-    if hand not in hands.names():
-        raise KeyError(f"unknown hand {hand!r}; known hands: {list(hands.names())}")
+    hands.resolve(hand, "left")  # KeyError naming the known hands; a hand folder is fine too
 
 
 def generate_data(objects_: Sequence[str] = OBJECTS, folder: Path = DATA_DIR, seed: int = 0) -> list[Path]:
@@ -109,7 +108,8 @@ def cache_key(hand: str, obj: str, variant: str = DEFAULT_VARIANT) -> str:
     o = objects.get(obj)
     paths += [o.urdf, *o.part_meshes, o.urdf.parent / "meta.json"]
     paths += [m.path for m in load_urdf(o.urdf).meshes if m.kind == "collision" and m.path is not None]
-    paths += [hands.get(hand, s).urdf for s in ("left", "right")]  # type: ignore[arg-type]
+    urdfs = [hands.resolve(hand, s).urdf for s in ("left", "right")]  # type: ignore[arg-type]
+    paths += urdfs + [urdfs[0].parent / "spec.yaml"]  # the hand's spec (keypoints, alignment) too
     here = Path(__file__).resolve().parent
     paths += [here / f"{m}.py" for m in _CODE_MODULES]
     for p in paths:
@@ -120,9 +120,10 @@ def cache_key(hand: str, obj: str, variant: str = DEFAULT_VARIANT) -> str:
 
 def cache_path(hand: str, obj: str, variant: str = DEFAULT_VARIANT) -> Path:
     """Where the built (hand, obj, variant) demo is cached."""
+    from eadex.hands import label
     from eadex.paths import cache_dir
 
-    return cache_dir() / "demos" / f"{hand}_{obj}_{variant}_{cache_key(hand, obj, variant)}.npz"
+    return cache_dir() / "demos" / f"{label(hand)}_{obj}_{variant}_{cache_key(hand, obj, variant)}.npz"
 
 
 def build(hand: str, obj: str, check_penetration: bool = True, variant: str = DEFAULT_VARIANT) -> RetargetedDemo:

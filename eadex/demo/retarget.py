@@ -5,10 +5,11 @@ alignment. Both hands get a *knuckle frame* from the same keypoints — origin a
 the index, middle and ring knuckles (MANO 1, 4, 10), x distal (wrist → middle knuckle), y volar
 (out of the palm), z = x × y — computed for the human per frame (:func:`palm_frame`) and for the
 robot once at its neutral finger pose from its URDF. The robot frame is rotated onto the human one
-and placed so that scaling fixes a *grasp anchor* ``g`` in front of the human palm
-(:data:`ALIGNMENT`): robot knuckles at ``g + S (m_h − g)``, robot keypoint targets at
-``g + S (h_k − g)``, with ``S`` = the hand's ``retarget_scale`` distally and volarly and, laterally,
-the robot/human knuckle-spread ratio (Allegro: ``retarget_scale`` too). So a larger robot hand keeps
+and placed so that scaling fixes a *grasp anchor* ``g`` in front of the human palm (the hand spec's
+``retarget`` alignment, :class:`~eadex.hands.config.RetargetAlignment`): robot knuckles at
+``g + S (m_h − g)``, robot keypoint targets at ``g + S (h_k − g)``, with ``S`` = the hand's
+``retarget_scale`` distally and volarly and, laterally, the robot/human knuckle-spread ratio
+(Allegro: ``retarget_scale`` too, ``lateral_from_spread: false``). So a larger robot hand keeps
 its fingertips near the human's in a grasp instead of overshooting them, and palm-length or
 palm-width mismatch does not enter the finger fit. Wrist angles are unwrapped onto the X-Y-Z chain
 branch nearest the previous frame, inside the ±6.2 rad joint range (:func:`continuous_rpy`).
@@ -53,6 +54,7 @@ from eadex.hands.config import SIDES, HandConfig, Side
 from eadex.math3d import axis_angle_to_quat, mat_to_rpy, quat_mul, quat_normalize, rpy_to_mat
 from eadex.objects.config import ObjectConfig
 from eadex.scene import PlatformSpec
+from eadex.wrist_ik import nearest_rpy, track_rpy
 
 #: MANO keypoints of the index, middle and ring knuckles (present on every robot hand).
 KNUCKLES: tuple[int, int, int] = (1, 4, 10)
@@ -72,12 +74,11 @@ class Alignment:
     lateral_from_spread: bool = True  # lateral scale = robot / human knuckle spread (index-ring)
 
 
-#: Per-hand alignment table (the robot knuckle frame itself is computed from the URDF).
-ALIGNMENT: dict[str, Alignment] = {
-    "allegro": Alignment(lateral_from_spread=False),  # its knuckles are 2x a human's apart
-    "inspire": Alignment(),
-    "xhand": Alignment(),
-}
+def alignment_of(cfg: HandConfig) -> Alignment:
+    """The wrist alignment a hand config declares (its spec's ``retarget`` section; the robot
+    knuckle frame itself is computed from the URDF)."""
+    a = cfg.retarget_alignment
+    return Alignment(anchor=a.anchor, rpy=a.rpy, lateral_from_spread=a.lateral_from_spread)
 
 
 @dataclass(frozen=True)
@@ -93,27 +94,22 @@ class RetargetOptions:
     lr_final: float = 0.005
 
 
-def continuous_rpy(r: np.ndarray, limit: float = 6.2) -> np.ndarray:
+def continuous_rpy(r: np.ndarray, limit: float = 6.2, fps: float | None = None) -> np.ndarray:
     """Wrist angles (T, 3) of rotations (T, 3, 3), choosing per frame the Euler branch and 2π turn nearest
-    the previous frame (the X-Y-Z chain has two solutions per rotation) among those within ±``limit``."""
-    a = mat_to_rpy(r)
-    b = np.stack([a[:, 0] + np.pi, np.pi - a[:, 1], a[:, 2] + np.pi], 1)
+    the previous frame (the X-Y-Z chain has two solutions per rotation) among those within ±``limit``.
+    With ``fps``, the angles then follow the rotations from that start by damped least squares with a
+    joint-speed cap (:func:`eadex.wrist_ik.track_rpy`), so no frame jumps where the closed-form angles
+    swing through the chain's singularity (pitch ±90°)."""
+    a = mat_to_rpy(r[:1])[0]
+    b = np.array([a[0] + np.pi, np.pi - a[1], a[2] + np.pi])
     wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
     a, b = wrap(a), wrap(b)
-    out = np.empty_like(a)
-    prev = a[0] if abs(a[0, 1]) <= abs(b[0, 1]) else b[0]
-    for t in range(len(a)):
-        best, dist = prev, np.inf
-        for c0 in (a[t], b[t]):
-            k0 = np.round((prev - c0) / (2 * np.pi))
-            for dk in (np.zeros(3), *np.eye(3), *-np.eye(3)):
-                c = c0 + 2 * np.pi * (k0 + dk)
-                if np.any(np.abs(c) > limit):
-                    continue
-                d = float(np.sum((c - prev) ** 2))
-                if d < dist:
-                    best, dist = c, d
-        out[t] = prev = best
+    out = np.empty((len(r), 3))
+    prev = a if abs(a[1]) <= abs(b[1]) else b
+    for t in range(len(r)):
+        out[t] = prev = np.clip(nearest_rpy(r[t], prev), -limit, limit)
+    if fps is not None:
+        return track_rpy(r, out[0], fps, limit=limit)
     return out
 
 
@@ -169,10 +165,11 @@ class HandModel:
 
 @lru_cache(maxsize=16)
 def hand_model(name: str, side: Side) -> HandModel:
-    """The (cached) :class:`HandModel` of built-in hand ``name`` on ``side``."""
+    """The (cached) :class:`HandModel` of hand ``name`` (a name or a hand folder) on ``side``."""
     from eadex import hands
 
-    return build_hand_model(hands.get(name, side), ALIGNMENT.get(name, Alignment()))
+    cfg = hands.resolve(name, side)
+    return build_hand_model(cfg, alignment_of(cfg))
 
 
 def build_hand_model(cfg: HandConfig, alignment: Alignment | None = None) -> HandModel:
@@ -210,8 +207,8 @@ def build_hand_model(cfg: HandConfig, alignment: Alignment | None = None) -> Han
     )
 
 
-def wrist_and_targets(model: HandModel, human: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Robot wrist joints (T, 6) and keypoint targets (T, K, 3) for human keypoints (T, 21, 3)."""
+def wrist_and_targets(model: HandModel, human: np.ndarray, fps: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """Robot wrist joints (T, 6) and keypoint targets (T, K, 3) for human keypoints (T, 21, 3) at ``fps``."""
     human = np.asarray(human, dtype=np.float64)
     r_h, m_h = palm_frame(human, model.cfg.side)
     extra = rpy_to_mat(np.asarray(model.alignment.rpy))
@@ -220,7 +217,7 @@ def wrist_and_targets(model: HandModel, human: np.ndarray) -> tuple[np.ndarray, 
     anchor = np.einsum("tij,j->ti", r_h, np.asarray(model.alignment.anchor))
     m_t = m_h + (1.0 - s) * anchor
     p_w = m_t - np.einsum("tij,j->ti", r_w, model.frame_o)
-    rpy = continuous_rpy(r_w)
+    rpy = continuous_rpy(r_w, fps=fps)
     # anisotropic scale in the human knuckle frame: s distal / volar, palm-width ratio laterally
     spread_h = float(np.median(np.linalg.norm(human[:, KNUCKLES[0]] - human[:, KNUCKLES[2]], axis=-1)))
     s_lat = model.spread / max(spread_h, 1e-6) if model.alignment.lateral_from_spread else s
@@ -284,10 +281,12 @@ class SideResult:
     shift: np.ndarray | None = None  # (T, 3) contact-driven wrist translation, if applied
 
 
-def retarget_side(model: HandModel, human: np.ndarray, opts: RetargetOptions | None = None) -> SideResult:
-    """Retarget one side's human keypoints (T, 21, 3) to ``model``."""
+def retarget_side(
+    model: HandModel, human: np.ndarray, opts: RetargetOptions | None = None, fps: float = 30.0
+) -> SideResult:
+    """Retarget one side's human keypoints (T, 21, 3) at ``fps`` to ``model``."""
     t0 = time.perf_counter()
-    wrist, targets = wrist_and_targets(model, human)
+    wrist, targets = wrist_and_targets(model, human, fps)
     fingers = solve_fingers(model, wrist, targets, opts)
     q = np.concatenate([wrist, fingers], 1)
     with torch.no_grad():
@@ -491,7 +490,8 @@ def retarget_demo(
     contact_correction: bool = True,
     auto_turn: bool = True,
 ) -> tuple[RetargetedDemo, dict[str, SideResult]]:
-    """Retarget ``human`` to built-in hand ``hand`` on ``sides``: the RetargetedDemo and per-side results.
+    """Retarget ``human`` to hand ``hand`` (a name or a hand folder) on ``sides``: the RetargetedDemo and
+    per-side results.
 
     With ``contact_correction`` the wrist is shifted by :func:`contact_shift` while fingers touch. With
     ``auto_turn``, a demo whose wrists come closer than :data:`MIN_WRIST_MARGIN` to the wrist chain's
@@ -514,7 +514,7 @@ def retarget_demo(
                 continue
             model = hand_model(hand, side)
             hk = human.keypoints[side] + offset
-            res = retarget_side(model, hk, opts)
+            res = retarget_side(model, hk, opts, fps=float(human.fps))
             if contact_correction and human.contacts is not None:
                 shift = contact_shift(model, res, hk, human.contacts[side])
                 q = res.qpos.copy()
@@ -557,7 +557,7 @@ def retarget_demo(
             "aligned_offset": offset.tolist(),
             "retarget": {
                 "scale": {s: hand_model(hand, s).scale for s in results},
-                "alignment": ALIGNMENT.get(hand, Alignment()).__dict__ | {},
+                "alignment": hand_model(hand, next(iter(results))).alignment.__dict__ | {},  # type: ignore[arg-type]
             },
         },
     )
