@@ -9,7 +9,15 @@ simulator cannot take the benchmark down) builds ``EaDexEnv`` and times, each fo
 * ``backend``: the backend's own ``step()`` (``spec.substeps`` physics steps, no env layer);
 * ``raw``: the engine call on the backend's own objects with the same substeps — MuJoCo:
   ``mj_step`` on copies of the backend's MjData (serial, and chunked over a thread pool like the
-  backend); PyBullet: ``stepSimulation`` per client; SAPIEN: ``scene.step()`` per scene.
+  backend); PyBullet: ``stepSimulation`` per client; SAPIEN: ``scene.step()`` per scene;
+  MuJoCo Warp: ``mujoco_warp.step`` on the backend's own model and data, all worlds at once (on a
+  GPU replayed as a CUDA graph like the backend), followed by a device synchronisation.
+
+The ``device`` column says where each row ran: ``cpu`` for MuJoCo, PyBullet and SAPIEN; for
+``mujoco_warp`` the Warp device it picked (``cpu`` here, ``cuda:0 (<GPU name>)`` on a GPU; see
+``eadex/backends/mujoco_warp_backend.py``; ``$EADEX_WARP_DEVICE`` overrides). On Warp's CPU device
+a step is kernel-launch bound (tens of ms whatever the world count): it runs, but is no
+throughput figure; ``benchmarks/warp_gpu.py`` measures 1,024 and 4,096 worlds on a GPU.
 
 PyBullet's raw run is not like-for-like: its PD is Python-side torques, so raw stepping has no
 PD and the hands sag into other contacts (raw was slower than the backend at 1 env). The
@@ -45,6 +53,7 @@ import _common as C  # noqa: E402
 
 COLUMNS = (
     "backend",
+    "device",
     "num_envs",
     "env_sps",
     "backend_sps",
@@ -65,6 +74,7 @@ COLUMNS = (
 #: the Markdown table's columns (a subset of COLUMNS) and their headings
 MD_HEADS = {
     "backend": "backend",
+    "device": "device",
     "num_envs": "envs",
     "env_sps": "env steps/s",
     "backend_sps": "backend steps/s",
@@ -188,6 +198,35 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
 
         out["raw"] = pb
         out["_engine"] = f"stepSimulation x{substeps} per client"  # type: ignore[assignment]
+    elif name == "MujocoWarpBackend":
+        import mujoco_warp as mjw
+        import warp as wp
+
+        m, d, dev = sim.warp_model, sim.warp_data, sim.wp_device
+
+        def warp_steps() -> None:
+            for _ in range(substeps):
+                mjw.step(m, d)
+
+        graph: list[Any] = []
+        if dev.is_cuda:  # like the backend: modules loaded by one eager call, then a captured graph
+            with wp.ScopedDevice(dev):
+                warp_steps()
+                with wp.ScopedCapture(device=dev) as cap:
+                    warp_steps()
+            graph.append(cap.graph)
+
+        def mjwarp() -> None:
+            with wp.ScopedDevice(dev):
+                if graph:
+                    wp.capture_launch(graph[0])
+                else:
+                    warp_steps()
+            wp.synchronize_device(dev)
+
+        out["raw"] = mjwarp
+        how = "CUDA graph" if graph else "eager"
+        out["_engine"] = f"mujoco_warp.step x{substeps}, all worlds ({dev}, {how})"  # type: ignore[assignment]
     elif name == "SapienBackend":
         scenes = list(sim.scenes)
 
@@ -199,6 +238,35 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
         out["raw"] = sp
         out["_engine"] = f"scene.step() x{substeps} per scene"  # type: ignore[assignment]
     return out
+
+
+def machine_info() -> dict[str, Any]:
+    """``_common.machine_info`` plus the MuJoCo Warp stack and the CUDA devices Warp sees."""
+    from importlib import metadata
+
+    info = C.machine_info()
+    for mod in ("mujoco-warp", "warp-lang"):
+        try:
+            info[mod] = metadata.version(mod)
+        except metadata.PackageNotFoundError:
+            info[mod] = "not installed"
+    if info["warp-lang"] != "not installed":
+        try:
+            import warp as wp
+
+            info["cuda_devices"] = ", ".join(f"{d} ({d.name})" for d in wp.get_cuda_devices()) or "none"
+        except Exception as e:  # a broken driver must not stop a CPU benchmark
+            info["cuda_devices"] = f"unknown ({type(e).__name__})"
+    return info
+
+
+def device_of(sim: Any) -> str:
+    """Where a backend steps: the Warp device of ``mujoco_warp`` (``cpu`` / ``cuda:0``), else ``cpu``."""
+    dev = getattr(sim, "wp_device", None)
+    if dev is None:
+        return "cpu"
+    name = str(dev)
+    return f"{name} ({dev.name})" if getattr(dev, "is_cuda", False) else name
 
 
 def measure(
@@ -217,7 +285,7 @@ def measure(
     t0 = time.perf_counter()
     env = EaDexEnv(backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0)
     build_s = time.perf_counter() - t0
-    row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "build_s": build_s}
+    row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "build_s": build_s, "device": device_of(env.sim)}
     try:
         env.reset()
         zeros = torch.zeros(num_envs, env.action_dim)
@@ -347,8 +415,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"env/raw {C.fmt(r.get('env_over_raw'))}  engine share env {C.fmt(r.get('env_engine_share'))} "
                 f"backend {C.fmt(r.get('backend_engine_share'))}  peak {r['peak_rss_mb']:.0f} MB"
             )
-            print(f"{b:>9} {n:>4} envs: {msg}", flush=True)
-    path = write_report(args.out, rows, args, C.machine_info(), skipped, time.time() - start)
+            print(f"{b:>11} {n:>4} envs on {r.get('device', '?')}: {msg}", flush=True)
+    path = write_report(args.out, rows, args, machine_info(), skipped, time.time() - start)
     print(f"wrote {path} and {args.out / 'throughput.csv'} ({time.time() - start:.0f} s)")
     return 0
 

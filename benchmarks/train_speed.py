@@ -12,6 +12,10 @@ measured in one run::
     python benchmarks/train_speed.py --quick            # 16 and 64 envs on MuJoCo
     python benchmarks/train_speed.py --quick --json     # one JSON object per row
     python benchmarks/train_speed.py --backends mujoco pybullet sapien --iterations 8
+    python benchmarks/train_speed.py --quick --backends mujoco_warp --envs 16   # Warp (device column)
+
+For ``mujoco_warp`` the ``device`` column names the Warp device (``cpu`` here, ``cuda:0 (<GPU>)``
+on a GPU) and raw = ``mujoco_warp.step`` × substeps on all worlds (see ``throughput.py``).
 
 Writes ``train_speed.csv`` and ``train_speed.md`` under ``--out`` (default ``results/train_speed``).
 """
@@ -32,7 +36,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as C  # noqa: E402
 import throughput as T  # noqa: E402
 
-COLUMNS = ("backend", "num_envs", "ppo_steps_per_s", "raw_steps_per_s", "ppo_over_raw", "iterations", "error")
+COLUMNS = (
+    "backend",
+    "device",
+    "num_envs",
+    "ppo_steps_per_s",
+    "raw_steps_per_s",
+    "ppo_over_raw",
+    "iterations",
+    "error",
+)
 
 
 def measure(backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, iterations: int) -> dict[str, Any]:
@@ -53,6 +66,7 @@ def measure(backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, it
             per_iter = tr.train_cfg["num_steps_per_env"] * num_envs
             steps = per_iter * len(counted)
             wall = sum(per_iter / m["fps"] for m in counted)  # fps = one iteration's env steps / its wall time
+            device = T.device_of(tr.env.sim)
             raw = T._raw_steppers(tr.env.sim, tr.env.spec.substeps)
             tr.env.reset()
             dt, n, _ = T.timed(raw["raw"], max(1.0, min(5.0, wall / 2)))
@@ -62,6 +76,7 @@ def measure(backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, it
     raw_sps = num_envs * n / dt
     return {
         "backend": backend,
+        "device": device,
         "num_envs": num_envs,
         "ppo_steps_per_s": ppo,
         "raw_steps_per_s": raw_sps,
@@ -110,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(json.dumps(row), flush=True)
             else:
                 print(
-                    f"{backend:9s} {n:4d} envs: PPO {C.fmt(row.get('ppo_steps_per_s'), 0):>7s} steps/s, "
+                    f"{backend:11s} {n:4d} envs on {row.get('device', '?')}: "
+                    f"PPO {C.fmt(row.get('ppo_steps_per_s'), 0):>7s} steps/s, "
                     f"raw {C.fmt(row.get('raw_steps_per_s'), 0):>7s} steps/s, "
                     f"PPO/raw {C.fmt(row.get('ppo_over_raw'), 2)}"
                     + (f"  ERROR {row['error']}" if row.get("error") else ""),
@@ -122,9 +138,9 @@ def main(argv: list[str] | None = None) -> int:
         "# PPO speed vs the raw engine\n\n",
         f"Scene {args.hand} × {args.object}, `eadex train`'s PPO settings, {args.iterations} iterations "
         "per row (first not counted); raw = serial engine steps on the same scene in the same process.\n\n",
-        C.info_block(C.machine_info()),
+        C.info_block(T.machine_info()),
         C.markdown_table(
-            rows, list(COLUMNS[:-1]), ["backend", "envs", "PPO steps/s", "raw steps/s", "PPO / raw", "its"]
+            rows, list(COLUMNS[:-1]), ["backend", "device", "envs", "PPO steps/s", "raw steps/s", "PPO / raw", "its"]
         ),
         f"\nWall time {time.time() - t0:.0f} s. Reproduce: `python benchmarks/train_speed.py"
         f"{' --quick' if args.quick else ''}`.\n",

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from eadex import backends
+from eadex.assist import ObjectAssist
 from eadex.backends.base import SimBackend, SimState
 from eadex.demo.retargeted import RetargetedDemo
 from eadex.joints import JointLayout
@@ -159,6 +160,7 @@ class EaDexEnv:
         self._place_reference(self._rows)
         self._last_targets = self.demo.qpos[np.zeros(self.num_envs, dtype=np.int64)]
         self.obs_dim = int(self._observe(self.sim.get_state()).shape[1])
+        self.assist = ObjectAssist(self) if self.cfg.object_assist else None  # eadex.assist
 
     # ------------------------------------------------------------------ setup helpers
     def _check_demo(self, demo: RetargetedDemo) -> None:
@@ -170,6 +172,12 @@ class EaDexEnv:
                 f"demo {demo.name!r}: qpos has {demo.qpos.shape[1]} columns, expected {a} "
                 f"(actuated joints {self.sim.actuated_joint_names[:3]}...)"
             )
+
+    def set_assist_gains(self, gains: Any) -> None:
+        """Object-assistance gains (:meth:`eadex.assist.ObjectAssist.set_gains`): a scale of the full
+        gains (scalar or per env; 0 = off), or per-env gains (e.g. a curriculum's)."""
+        self.assist = self.assist or ObjectAssist(self, full=False)
+        self.assist.set_gains(gains)
 
     def set_demo_weights(self, w_imi: float, w_bc: float) -> None:
         """Set the current imitation and BC reward weights (the annealer's output)."""
@@ -190,7 +198,7 @@ class EaDexEnv:
         if self.cfg.reference_follows_object:
             for c in self._wrist_cols:
                 q[:, :, c] = pl.points(q[:, :, c])
-                q[:, :, c + 3] = pl.wrist_rpy(q[:, :, c + 3])
+                q[:, :, c + 3] = pl.wrist_rpy(q[:, :, c + 3], d.fps)
             kp = None if kp is None else pl.points(kp)
         self._ref_q[rows] = q
         self._ref_wrist_quat[rows] = np.stack([rpy_to_quat(q[:, :, c + 3]) for c in self._wrist_cols], axis=2)
@@ -316,6 +324,8 @@ class EaDexEnv:
             targets = self.action_map.targets(a, ref_next)
         self._last_targets = targets
         self.sim.set_joint_targets(targets)
+        if self.assist is not None:
+            self.assist.before_step()
         diverged = np.asarray(self.sim.step(), dtype=bool)
         self.frame = np.minimum(self.frame + 1, self.demo.num_frames - 1)
         self.stats.length += 1
@@ -446,12 +456,12 @@ class EaDexEnv:
 
     # ------------------------------------------------------------------ observation / reward
     def _on_platform(self, state: SimState) -> np.ndarray:
-        """Object over the platform: the centre of its bottom part's points over the footprint and
-        its lowest point no more than ``platform_z_tol`` below the platform top."""
+        """Object over the platform: the centre of its bottom part's points over the footprint (unless
+        ``free_carry``) and its lowest point no more than ``platform_z_tol`` below the platform top."""
         p = self.spec.platform
         pts = transform_points(state.object_pos, state.object_quat, self._bottom_points[None])  # (N, P, 3)
-        centre = (pts[..., :2].min(axis=1) + pts[..., :2].max(axis=1)) / 2
-        return p.contains_xy(centre) & (pts[..., 2].min(axis=1) > p.top_z - self.cfg.platform_z_tol)
+        xy = p.contains_xy((pts[..., :2].min(axis=1) + pts[..., :2].max(axis=1)) / 2) | self.cfg.free_carry
+        return xy & (pts[..., 2].min(axis=1) > p.top_z - self.cfg.platform_z_tol)
 
     def _observe(self, state: SimState) -> np.ndarray:
         q = self.joints.actuated(state.hand_qpos)

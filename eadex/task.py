@@ -62,6 +62,12 @@ class TaskConfig:
         align_demo_to_platform: translate the whole demo so its first object position sits on
             the platform (centred in xy, z from the object's rest height).
         obs_clip: clip observations to ± this.
+        free_carry: the object may be carried beyond the platform's footprint (ARCTIC sequences
+            lift and carry it): only its lowest point sinking ``platform_z_tol`` below the platform
+            top ends an episode (DexMachina ends one when the object falls below the table); False:
+            the centre of its bottom part must also stay over the footprint (the lid-opening task).
+        object_assist: start with DexMachina's virtual object controller at full gains (the object
+            driven along the demo, :mod:`eadex.assist`); ``EaDexEnv.set_assist_gains`` changes them.
         rewards: reward sensitivities and weights.
     """
 
@@ -84,6 +90,8 @@ class TaskConfig:
     nonfinite_actions: str = "raise"
     align_demo_to_platform: bool = True
     obs_clip: float = 10.0
+    free_carry: bool = False
+    object_assist: bool = False
     rewards: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:

@@ -16,3 +16,22 @@ def shared() -> Path:
     if d is None:
         pytest.skip("EADEX_SHARED not set: real test data unavailable")
     return d
+
+
+#: Contract tests that a backend runs as a reduced variant elsewhere (CPU time): (test file, test,
+#: backend) -> the variant that replaces it. The variant makes the same assertions.
+REPLACED: dict[tuple[str, str, str], str] = {
+    ("test_backend_contract.py", "test_pd_target_reached", "mujoco_warp"): (
+        "tests/test_mujoco_warp.py::test_pd_targets_reached_batched (the four PD cases as four "
+        "worlds of one backend: one 2 s run instead of four on Warp's CPU device)"
+    ),
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Skip the :data:`REPLACED` contract cases, naming their replacement."""
+    for item in items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        key = (item.path.name, getattr(item, "originalname", item.name), str(params.get("backend_name")))
+        if key in REPLACED:
+            item.add_marker(pytest.mark.skip(reason=f"replaced by {REPLACED[key]}"))

@@ -1,6 +1,6 @@
 """Backend contract suite: every SimBackend must pass these, through the protocol only.
 
-Parametrised over ("mujoco", "pybullet", "sapien"); a backend whose module does not import is
+Parametrised over ("mujoco", "pybullet", "sapien", "mujoco_warp"); a backend whose module does not import is
 skipped, and so is everything when the built-in assets are missing. Tolerances per backend live
 in ``tests/contract_tolerances.py``.
 """
@@ -12,15 +12,16 @@ from collections.abc import Callable, Iterator
 import numpy as np
 import pytest
 import trimesh
-from backend_helpers import require_backend, scene
+from backend_helpers import follow, ramp_trajectory, require_backend, scene
 from contract_tolerances import TOLERANCES
 
 from eadex.backends import backend_class
-from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, ContactReport, SimBackend, SimState
+from eadex.backends.base import CONTACT_TARGETS, PROTOCOL_MEMBERS, AssistGains, ContactReport, SimBackend, SimState
 from eadex.math3d import transform_points
 from eadex.scene import default_wrist_pose
+from eadex.task import resample_demo
 
-BACKENDS = ("mujoco", "pybullet", "sapien")
+BACKENDS = ("mujoco", "pybullet", "sapien", "mujoco_warp")
 HANDS = ("allegro", "inspire", "xhand")
 OBJECTS = ("box", "mixer", "waffleiron")
 STATE_FIELDS = (
@@ -393,6 +394,97 @@ def test_fingertip_press_on_lid(make: Maker) -> None:
     assert np.linalg.norm(p - b.link_poses([index])[0][0, 0]) < 0.03
 
 
+# ---------------------------------------------------------------------------------- object assistance
+def _assisted(make: Maker, num_envs: int = 1, **overrides: object) -> tuple[SimBackend, SimState]:
+    """A backend with the hands away and DexMachina's full assistance gains on every env."""
+    b = make(num_envs=num_envs, **overrides)
+    s = hands_away(b)
+    b.set_object_assist_gains(AssistGains.constant(num_envs, 1000.0, 10.0, 50.0))
+    return b, s
+
+
+def test_assist_follows_demo_trajectory(make: Maker, tol: dict[str, float]) -> None:
+    """Full gains, hands away: the object follows the built-in allegro × box demo's object
+    trajectory (base still, lid 0 → 80°) within 1 cm / 5° at every control step."""
+    from eadex.demo import builtin
+
+    b, s = _assisted(make)
+    demo = resample_demo(builtin.load("allegro", "box"), b.spec.control_dt)
+    pos = demo.object_pos - demo.object_pos[0] + s.object_pos[0]
+    s.object_pos[:], s.object_quat[:], s.object_angle[:] = pos[0], demo.object_quat[0], demo.object_angle[0]
+    b.set_state(s)
+    p, r, a = follow(b, pos, demo.object_quat, demo.object_angle)
+    assert np.degrees(demo.object_angle[-1]) > 60.0
+    assert p.max() <= tol["assist_pos_m"], f"position error up to {p.max():.4f} m"
+    assert r.max() <= tol["assist_rot_deg"] and a.max() <= tol["assist_rot_deg"], (r.max(), a.max())
+
+
+def test_assist_follows_free_trajectory(make: Maker, tol: dict[str, float]) -> None:
+    """Zero gravity, object lifted clear of the platform: 5/3/2 cm, yaw 20° and roll 15° about world
+    axes, lid +60° over 2 s followed within 1 cm / 5°, then settled on the last frame (~1 mm)."""
+    b, s = _assisted(make, gravity=(0.0, 0.0, 0.0))
+    s.object_pos[:, 2] += 0.03
+    b.set_state(s)
+    rot = np.radians([15.0, 0.0, 20.0])
+    traj = ramp_trajectory(s.object_pos[0], s.object_quat[0], s.object_angle[0], 120, [0.05, 0.03, 0.02], rot, 1.05)
+    p, r, a = follow(b, *traj, settle=30)
+    assert p.max() <= tol["assist_pos_m"], f"position error up to {p.max():.4f} m"
+    assert r.max() <= tol["assist_rot_deg"] and a.max() <= tol["assist_rot_deg"], (r.max(), a.max())
+    assert p[-1, 0] < 2e-3 and r[-1, 0] < 0.5 and a[-1, 0] < 0.5, (p[-1], r[-1], a[-1])
+
+
+def test_assist_drags_object_across_platform(make: Maker, tol: dict[str, float]) -> None:
+    """Gravity on: 5 cm, yaw 20° and lid +60° on the platform. The object goes along, lagging by no
+    more than the friction it drags (mu·m·g/kp, mu = 1) plus the tolerance."""
+    b, s = _assisted(make)
+    traj = ramp_trajectory(s.object_pos[0], s.object_quat[0], s.object_angle[0], 120, [0.05, 0, 0], [0, 0, 0.35], 1.05)
+    p, r, a = follow(b, *traj, settle=30)
+    lag = sum(b.spec.object.masses) * -b.spec.gravity[2] / 1000.0
+    assert p.max() <= lag + tol["assist_slide_extra_m"], f"position error up to {p.max():.4f} m (lag {lag:.4f})"
+    assert b.get_state().object_pos[0, 0] - s.object_pos[0, 0] > 0.035
+    assert r.max() <= tol["assist_rot_deg"] and a.max() <= tol["assist_rot_deg"], (r.max(), a.max())
+
+
+def test_assist_zero_gains_leave_object_untouched(make: Maker) -> None:
+    """Zero gains (with a target set) and an assisted neighbour env give states bit-identical to no
+    assistance call at all, while the assisted env's object moves."""
+    ref, zero, mixed = make(num_envs=2), make(num_envs=2), make(num_envs=2)
+    g = AssistGains.constant(2, 1000.0, 10.0, 50.0)
+    g.kp[1] = g.kv[1] = 0.0
+    for b, gains in ((zero, AssistGains.zeros(2)), (mixed, g)):
+        b.set_object_assist_gains(gains)
+        s = b.get_state()
+        b.set_object_assist_target(s.object_pos + [0.03, 0.0, 0.0], s.object_quat, s.object_angle + 0.8)
+    runs = [_noisy_run(b, 40, 11, 0.05) for b in (ref, zero, mixed)]
+    for k, (x, y, z) in enumerate(zip(*runs)):
+        assert_state_equal(x, y, f"step {k}, zero gains: ")
+        assert_state_equal(x.select(np.array([1])), z.select(np.array([1])), f"step {k}, unassisted env: ")
+    assert runs[2][-1].object_angle[0] > 0.6 and runs[0][-1].object_angle[0] < 0.05
+
+
+def test_assist_gains_per_env(make: Maker, tol: dict[str, float]) -> None:
+    """Per-env gains: full (base and lid reach the target), hinge only with a 0.05 N·m bound below the
+    lid's weight torque (lid stays shut), base only (base moves, lid shut), zero (nothing moves)."""
+    b = make(num_envs=4)
+    s = hands_away(b)
+    g = AssistGains.constant(4, 1000.0, 10.0, 50.0)
+    g.kp[1, :6] = g.kv[1, :6] = 0.0
+    g.limit[1, 6] = 0.05
+    g.kp[2, 6] = g.kv[2, 6] = 0.0
+    g.kp[3] = g.kv[3] = 0.0
+    b.set_object_assist_gains(g)
+    b.set_object_assist_target(s.object_pos + [0.03, 0.0, 0.0], s.object_quat, s.object_angle + 1.05)
+    run(b, 120)
+    e = b.get_state()
+    moved = np.linalg.norm(e.object_pos - s.object_pos, axis=1)
+    ang = np.degrees(e.object_angle - s.object_angle)
+    lag = sum(b.spec.object.masses) * -b.spec.gravity[2] / 1000.0 + tol["assist_slide_extra_m"]
+    assert abs(moved[0] - 0.03) <= lag and abs(ang[0] - 60.0) <= tol["assist_rot_deg"], (moved, ang)
+    assert moved[1] < 2e-3 and ang[1] < 10.0, (moved, ang)
+    assert abs(moved[2] - 0.03) <= lag and ang[2] < 10.0, (moved, ang)
+    assert moved[3] < 2e-3 and abs(ang[3]) < 1.0, (moved, ang)
+
+
 # ---------------------------------------------------------------------------------- runs
 def _noisy_run(b: SimBackend, steps: int, seed: int, scale: float) -> list[SimState]:
     rng = np.random.default_rng(seed)
@@ -438,6 +530,10 @@ def test_misuse_errors(make: Maker) -> None:
         b.set_state(bad)
     with pytest.raises(KeyError, match="no_such_link"):
         b.link_poses(["right/no_such_link"])
+    with pytest.raises(ValueError, match="assist target quat"):
+        b.set_object_assist_target(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2))
+    with pytest.raises(ValueError, match="rows"):
+        b.set_object_assist_gains(AssistGains.zeros(1))
     b.close()
     for call in (
         b.get_state,
@@ -446,6 +542,7 @@ def test_misuse_errors(make: Maker) -> None:
         lambda: b.set_joint_targets(np.zeros((2, a))),
         lambda: b.link_poses(["object/top"]),
         lambda: b.set_state(bad),
+        lambda: b.set_object_assist_gains(AssistGains.zeros(2)),
     ):
         with pytest.raises(RuntimeError):
             call()

@@ -15,7 +15,7 @@ def test_info_json_lists_hands_objects_backends(capsys: pytest.CaptureFixture[st
     info = json.loads(capsys.readouterr().out)
     assert info["hands"] == ["ability", "allegro", "inspire", "xhand"]
     assert info["objects"] == ["box", "mixer", "waffleiron"]
-    assert set(info["backends"]["available"]) == {"mujoco", "pybullet", "sapien"}
+    assert set(info["backends"]["available"]) == {"mujoco", "pybullet", "sapien", "mujoco_warp"}
     assert info["versions"]["mujoco"] and info["versions"]["torch"]
 
 

@@ -8,7 +8,7 @@
 * contact attribution of a static press (both index fingertips on the box lid, each hand): the
   pairs with a clearly non-zero normal force are the same on every backend.
 
-Parametrised over ("mujoco", "pybullet", "sapien"); an unavailable backend is skipped (MuJoCo
+Parametrised over ("mujoco", "pybullet", "sapien", "mujoco_warp"); an unavailable backend is skipped (MuJoCo
 is needed as the reference of the PD, resting and contact tests), and so is a scene whose
 built-in assets are missing. MuJoCo's reference runs are cached per session.
 """
@@ -30,7 +30,7 @@ from eadex.hands.config import HandConfig
 from eadex.math3d import mat_to_quat, quat_angle, transform_points
 from eadex.scene import SceneSpec
 
-BACKENDS = ("mujoco", "pybullet", "sapien")
+BACKENDS = ("mujoco", "pybullet", "sapien", "mujoco_warp")
 HANDS = ("allegro", "inspire", "xhand")
 OBJECTS = ("box", "mixer", "waffleiron")
 REFERENCE = "mujoco"
@@ -219,29 +219,34 @@ def rise_time(y: np.ndarray, dt: float) -> float:
 
 
 def step_responses(name: str, hand: str) -> dict[str, float]:
-    """Rise time (s) of each joint of ``PD_STEPS`` (right hand, free space) on backend ``name``."""
+    """Rise time (s) of each joint of ``PD_STEPS`` (right hand, free space) on backend ``name``:
+    one backend with an env per joint (env ``e`` steps joint ``e`` only; envs are independent)."""
     spec = scene(hand, "box")
+    joints = [spec.hands[-1].qualify(joint or FINGER_JOINT[hand]) for joint, _ in PD_STEPS]
+    b = backend_class(name)(spec, len(PD_STEPS))
+    try:
+        s = hands_away(b)
+        target = actuated_qpos(b, s)
+        ks = [b.actuated_joint_names.index(jn) for jn in joints]
+        y0 = np.array([target[e, k] for e, k in enumerate(ks)])
+        y1 = np.array([np.clip(y0[e] + d, *b.actuated_limits[k]) for e, (k, (_, d)) in enumerate(zip(ks, PD_STEPS))])
+        for e, (jn, k, (_, delta)) in enumerate(zip(joints, ks, PD_STEPS)):
+            assert abs(y1[e] - y0[e]) > 0.5 * delta, f"{jn}: no room for a {delta} step"
+            target[e, k] = y1[e]
+        b.set_joint_targets(target)
+        cols = [idx(b, jn) for jn in joints]
+        y = [y0]
+        for _ in range(int(round(1.0 / spec.control_dt))):
+            run(b, 1)
+            q = b.get_state().hand_qpos
+            y.append(np.array([q[e, c] for e, c in enumerate(cols)]))
+    finally:
+        b.close()
     out = {}
-    for joint, delta in PD_STEPS:
-        jn = spec.hands[-1].qualify(joint or FINGER_JOINT[hand])
-        b = build(name, spec)
-        try:
-            s = hands_away(b)
-            target = actuated_qpos(b, s)
-            k = b.actuated_joint_names.index(jn)
-            y0, y1 = target[0, k], float(np.clip(target[0, k] + delta, *b.actuated_limits[k]))
-            assert abs(y1 - y0) > 0.5 * delta, f"{jn}: no room for a {delta} step"
-            target[0, k] = y1
-            b.set_joint_targets(target)
-            y = [y0]
-            for _ in range(int(round(1.0 / spec.control_dt))):
-                run(b, 1)
-                y.append(b.get_state().hand_qpos[0, idx(b, jn)])
-            r = (np.asarray(y) - y0) / (y1 - y0)
-            assert abs(r[-1] - 1.0) < 0.02, f"{name}/{jn}: not settled after 1 s ({r[-1]:.3f} of the step)"
-            out[jn] = rise_time(r, spec.control_dt)
-        finally:
-            b.close()
+    for e, jn in enumerate(joints):
+        r = (np.asarray(y)[:, e] - y0[e]) / (y1[e] - y0[e])
+        assert abs(r[-1] - 1.0) < 0.02, f"{name}/{jn}: not settled after 1 s ({r[-1]:.3f} of the step)"
+        out[jn] = rise_time(r, spec.control_dt)
     return out
 
 

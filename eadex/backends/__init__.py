@@ -13,6 +13,7 @@ _BACKENDS: dict[str, str] = {
     "mujoco": "eadex.backends.mujoco_backend:MujocoBackend",
     "pybullet": "eadex.backends.pybullet_backend:PybulletBackend",
     "sapien": "eadex.backends.sapien_backend:SapienBackend",
+    "mujoco_warp": "eadex.backends.mujoco_warp_backend:MujocoWarpBackend",
 }
 
 

@@ -16,6 +16,9 @@ from eadex.scene import SceneSpec
 
 #: Columns of :attr:`ContactReport.force`: what a body is touched by.
 CONTACT_TARGETS: tuple[str, ...] = ("object/bottom", "object/top", "platform", "hand")
+#: Columns of :class:`AssistGains`: the object's 7 DoFs (base translation along world x, y, z;
+#: base rotation about world x, y, z; the articulation).
+ASSIST_DOFS: tuple[str, ...] = ("x", "y", "z", "rx", "ry", "rz", "angle")
 
 
 @dataclass
@@ -90,6 +93,65 @@ class ContactReport:
             raise KeyError(f"no contact target {name!r}; known: {self.targets}") from None
 
 
+@dataclass
+class AssistGains:
+    """Gains of the object assistance (a virtual PD controller on the object), per env and DoF.
+
+    Columns are :data:`ASSIST_DOFS`. Per DoF the generalised force is DexMachina's PD
+    ``u = clip(kp e - kv v, ±limit)`` (e: target minus current; v: velocity), with ``kv`` acting
+    implicitly (see ``eadex/backends/_assist.py``). Units: translation kp N/m, kv N·s/m, limit N;
+    rotation and articulation kp N·m/rad, kv N·m·s/rad, limit N·m. All entries finite and >= 0;
+    a row of zeros leaves that env's object untouched.
+
+    Attributes:
+        kp, kv, limit: (N, 7).
+    """
+
+    kp: np.ndarray
+    kv: np.ndarray
+    limit: np.ndarray
+
+    def __post_init__(self) -> None:
+        shape = np.shape(self.kp)
+        for name in ("kp", "kv", "limit"):
+            a = np.array(getattr(self, name), dtype=np.float64)
+            if a.ndim != 2 or a.shape[1] != len(ASSIST_DOFS) or a.shape != shape:
+                raise ValueError(f"AssistGains.{name}: expected shape (N, {len(ASSIST_DOFS)}) like kp, got {a.shape}")
+            if not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise ValueError(f"AssistGains.{name}: entries must be finite and >= 0")
+            setattr(self, name, a)
+
+    @classmethod
+    def constant(cls, num_envs: int, kp: float, kv: float, limit: float) -> AssistGains:
+        """The same gains on every DoF of every env (DexMachina sets one kp, kv, force range on all 7)."""
+        one = np.ones((int(num_envs), len(ASSIST_DOFS)))
+        return cls(kp * one, kv * one, limit * one)
+
+    @classmethod
+    def zeros(cls, num_envs: int) -> AssistGains:
+        """No assistance."""
+        return cls.constant(num_envs, 0.0, 0.0, 0.0)
+
+    @property
+    def num_envs(self) -> int:
+        """Batch size."""
+        return int(self.kp.shape[0])
+
+    def scaled(self, scale: float | np.ndarray) -> AssistGains:
+        """kp, kv and limit multiplied by ``scale`` (a scalar or (N,) per env, >= 0)."""
+        s = np.asarray(scale, dtype=np.float64)
+        s = s.reshape(-1, 1) if s.ndim == 1 else s
+        return AssistGains(self.kp * s, self.kv * s, self.limit * s)
+
+    def select(self, env_ids: np.ndarray) -> AssistGains:
+        """The sub-batch ``env_ids``."""
+        return AssistGains(self.kp[env_ids], self.kv[env_ids], self.limit[env_ids])
+
+    def active(self) -> np.ndarray:
+        """(N,) bool: whether the env gets any assistance (some DoF with a gain and a limit > 0)."""
+        return np.any(((self.kp > 0) | (self.kv > 0)) & (self.limit > 0), axis=1)
+
+
 @runtime_checkable
 class SimBackend(Protocol):
     """A batched physics simulator for one :class:`~eadex.scene.SceneSpec`.
@@ -135,6 +197,23 @@ class SimBackend(Protocol):
         PhysX report them); after :meth:`set_state`, those of the state written."""
         ...
 
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Target of the object assistance for ``env_ids`` (all by default): base position (k, 3) m
+        and orientation (k, 4) wxyz of the ``bottom`` frame in the world, articulation angle (k,)
+        rad. Kept until changed (also across ``set_state``); initially the spec's object pose."""
+        ...
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains (``gains.num_envs == len(env_ids)``; all envs by default),
+        initially zero. In every physics substep of :meth:`step`, each env with non-zero gains
+        gets the bounded PD wrench of ``eadex/backends/_assist.py`` computed from its current
+        object state and target: a force and a couple on the object's base (world frame) and a
+        torque on its hinge. Envs with zero gains are exactly as without assistance. Kept across
+        ``set_state``."""
+        ...
+
     def seed(self, seed: int) -> None:
         """Reseed the backend's own random generator (used by nothing physical unless documented)."""
         ...
@@ -157,6 +236,8 @@ PROTOCOL_MEMBERS: tuple[str, ...] = (
     "step",
     "link_poses",
     "contacts",
+    "set_object_assist_target",
+    "set_object_assist_gains",
     "seed",
     "close",
 )

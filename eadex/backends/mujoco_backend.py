@@ -15,6 +15,12 @@ too. (A full ``mj_forward`` after every step would give contacts of the new stat
 of half a physics step per control step; after ``set_state`` one is run, so contacts there are
 those of the state written.) Contacts of all envs are aggregated in one vectorised pass.
 
+Object assistance (``set_object_assist_*``, law in ``_assist``): the object is free-jointed
+(``object/root``). While some env has non-zero assistance gains, ``step`` runs the substeps one
+``mj_step`` at a time and, before each, writes every assisted env's wrench from its current state
+into ``qfrc_applied`` (free-joint DoFs: the world force at the body origin and the couple in the
+body frame; the hinge DoF: its torque); ``qfrc_applied`` of the other envs stays zero.
+
 Divergence (``step`` mask): MuJoCo's own bad-qpos/qvel/qacc warnings during the step, any
 non-finite value, ``|qvel| > MAX_QVEL`` or ``|qpos| > MAX_QPOS``. MuJoCo's autoreset is disabled in the model, so a
 diverged env keeps its garbage until ``set_state``.
@@ -29,9 +35,11 @@ from concurrent.futures import ThreadPoolExecutor
 import mujoco
 import numpy as np
 
+from eadex.backends._assist import AssistController
 from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends.base import (
     CONTACT_TARGETS,
+    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -96,6 +104,7 @@ class MujocoBackend:
         bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
         self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
         self._rng = np.random.default_rng(spec.seed)
+        self._assist = AssistController(spec, self.num_envs)
         self._closed = False
 
     # ------------------------------------------------------------------ MuJoCo-specific access
@@ -189,16 +198,57 @@ class MujocoBackend:
         for r, i in enumerate(ids):
             self._datas[i].ctrl[aid] = t[r]
 
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
+        self._check_open()
+        self._assist.set_target(pos, quat, angle, env_ids)
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains (see the protocol and ``AssistGains``)."""
+        self._check_open()
+        for i in self._assist.set_gains(gains, env_ids):
+            self._datas[i].qfrc_applied[:] = 0.0
+
+    def _apply_assist(self) -> None:
+        """Write the assistance wrench of every assisted env, from its current state, into ``qfrc_applied``."""
+        b, a = self._b, self._assist
+        ids = np.flatnonzero(a.active)
+        fq, fd, hq, hd = b.free_qpos_adr, b.free_dof_adr, b.hinge_qpos_adr, b.hinge_dof_adr
+        qp = np.stack([self._datas[i].qpos for i in ids])
+        qv = np.stack([self._datas[i].qvel for i in ids])
+        quat = qp[:, fq + 3 : fq + 7]
+        f = a.wrench(
+            ids,
+            qp[:, fq : fq + 3],
+            quat,
+            qv[:, fd : fd + 3],
+            _rotate(quat, qv[:, fd + 3 : fd + 6]),
+            qp[:, hq],
+            qv[:, hd],
+        )
+        local = _rotate(quat_conj(quat), f[:, 3:6])
+        for r, i in enumerate(ids.tolist()):
+            frc = self._datas[i].qfrc_applied
+            frc[fd : fd + 3] = f[r, 0:3]
+            frc[fd + 3 : fd + 6] = local[r]
+            frc[hd] = f[r, 6]
+
     # ------------------------------------------------------------------ stepping
-    def _step_range(self, envs: Sequence[int]) -> None:
-        """Step envs, then update their kinematics (xpos/xquat of the new qpos); MuJoCo calls only."""
-        m, n, datas, w = self.model, self.spec.substeps, self._datas, self._warn_ids
+    def _step_range(self, envs: Sequence[int], nstep: int | None = None, first: bool = True, last: bool = True) -> None:
+        """Step envs ``nstep`` physics steps (a control step by default), then (``last``) update their
+        kinematics (xpos/xquat of the new qpos); ``first`` records the warning counters. MuJoCo calls only."""
+        m, datas, w = self.model, self._datas, self._warn_ids
+        n = self.spec.substeps if nstep is None else nstep
         before = self._warn_before
         for i in envs:
             d = datas[i]
-            before[i] = sum(d.warning[k].number for k in w)
+            if first:
+                before[i] = sum(d.warning[k].number for k in w)
             mujoco.mj_step(m, d, nstep=n)
-            mujoco.mj_kinematics(m, d)
+            if last:
+                mujoco.mj_kinematics(m, d)
 
     def _forward_range(self, envs: Sequence[int]) -> None:
         m = self.model
@@ -220,7 +270,13 @@ class MujocoBackend:
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
         self._check_open()
-        self._run(self._step_range)
+        if self._assist.active.any():
+            n = self.spec.substeps
+            for k in range(n):
+                self._apply_assist()
+                self._run(lambda envs, k=k: self._step_range(envs, 1, k == 0, k == n - 1))  # type: ignore[misc]
+        else:
+            self._run(self._step_range)
         self._qp = self._qv = self._xpos = self._xquat = None
         qp, qv = self._read()
         w = self._warn_ids

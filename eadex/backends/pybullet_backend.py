@@ -66,6 +66,9 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
   the next step's first PD and the divergence check use it, ``set_state`` refreshes it. Stepping a
   client directly (``client_ids``) bypasses it. ``contacts()`` sums the points of all envs in one
   vectorised pass.
+* Object assistance (``set_object_assist_*``): see ``_pybullet_assist``; while an env is
+  assisted, every env's object is read after every physics step (not only the last), the wrench
+  being computed from the state at the start of each physics step.
 * Memory: a DIRECT client costs ~25 MB (PyBullet's two 8.5 MB command buffers and Bullet's pools,
   fixed in C++) once its TinyRenderer plugin is unloaded (~10 MB more, see ``_pybullet_build``).
   Several envs per client would share that, but are not independent: co-located envs separated
@@ -81,6 +84,8 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
+from eadex.backends._assist import AssistController
+from eadex.backends._pybullet_assist import assist_wrench, send_assist
 from eadex.backends._pybullet_build import (
     Frames,
     HandIndex,
@@ -94,6 +99,7 @@ from eadex.backends._pybullet_pd import DynamicsReader, pd_groups, pd_torques, s
 from eadex.backends._state import contact_report, initial_state
 from eadex.backends.base import (
     CONTACT_TARGETS,
+    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -161,6 +167,7 @@ class PybulletBackend:
         self._fc_val = np.zeros((n, 13))
         self._fc_has = np.zeros(n, dtype=bool)
         self._rng = np.random.default_rng(spec.seed)
+        self._assist = AssistController(spec, n)
         self.set_state(initial_state(spec, self.joints.expand(init_q), n))
 
     # ------------------------------------------------------------------ building
@@ -247,17 +254,21 @@ class PybulletBackend:
     def _reader(self) -> DynamicsReader:
         return DynamicsReader(self._hands, self.spec.gravity_compensation)
 
-    def _read_env(self, e: int, reader: DynamicsReader, rows: list[tuple[float, ...]], last: bool) -> None:
+    def _read_env(
+        self, e: int, reader: DynamicsReader, rows: list[tuple[float, ...]], last: bool, read_obj: bool = False
+    ) -> None:
         """Read env ``e`` right after it was written or stepped, while its client's data is in the
-        CPU caches: hand states and dynamics; with ``last`` also the object and the contacts."""
+        CPU caches: hand states and dynamics; with ``last`` also the object and the contacts, with
+        ``read_obj`` the object."""
         c = self._clients[e]
         reader.add(c)
-        if last:
+        if last or read_obj:
             obj = self._bodies["object"]
             pos, orn = p.getBasePositionAndOrientation(obj, physicsClientId=c)
             lin, ang = p.getBaseVelocity(obj, physicsClientId=c)
             a, av = p.getJointState(obj, self._hinge, physicsClientId=c)[:2]
             rows.append((*pos, orn[3], orn[0], orn[1], orn[2], *lin, *ang, a, av))
+        if last:
             self._last_contacts[e] = p.getContactPoints(physicsClientId=c)
 
     def _store(self, ids: list[int], reader: DynamicsReader, rows: list[tuple[float, ...]]) -> None:
@@ -360,6 +371,18 @@ class PybulletBackend:
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._targets[ids] = t
 
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
+        self._check_open()
+        self._assist.set_target(pos, quat, angle, env_ids)
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains (see the protocol and ``AssistGains``)."""
+        self._check_open()
+        self._assist.set_gains(gains, env_ids)
+
     # ------------------------------------------------------------------ stepping
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""
@@ -406,6 +429,13 @@ class PybulletBackend:
             for t, per_hand in zip(taus, tau.tolist()):
                 t += per_hand
             ok &= good
+        assisting = bool(self._assist.active.any())
+        wrench: dict[int, tuple[list[float], list[float]]] = {}
+        if assisting and self._assist.active[active].any():
+            aid = active[self._assist.active[active]]
+            f, origin = assist_wrench(self._assist, aid, self._obj[aid], self._base_frame)
+            wrench = dict(zip(aid.tolist(), zip(f.tolist(), origin.tolist())))
+        obj, hinge = self._bodies["object"], self._hinge
         reader, rows = self._reader(), list[tuple[float, ...]]()
         done: list[int] = []
         for i in np.flatnonzero(ok).tolist():
@@ -414,8 +444,10 @@ class PybulletBackend:
             try:
                 for hand, forces in zip(self._hands, taus[i]):
                     send_torques(c, hand, forces)
+                if e in wrench:
+                    send_assist(c, obj, hinge, *wrench[e])
                 p.stepSimulation(physicsClientId=c)
-                self._read_env(e, reader, rows, last)
+                self._read_env(e, reader, rows, last, assisting)
                 done.append(e)
             except p.error:
                 ok[i] = False

@@ -52,6 +52,10 @@ step's forces, not a sum over substeps). A point's ``impulse`` is the normal imp
 collision links in depth-first URDF order (as MuJoCo and PyBullet), then the object parts.
 After ``set_state`` an env reports no contacts until its next ``step``.
 
+Object assistance (``set_object_assist_*``, ``_sapien_assist``): while some env is assisted,
+``step`` runs substep by substep over all envs, each assisted env's wrench computed from its
+object state read from PhysX before each substep.
+
 Divergence (``step`` mask): non-finite state, ``|qvel| > MAX_QVEL`` or the object farther than
 ``MAX_OBJECT_DIST`` from the origin. A diverged env is not stepped again and stays flagged until
 ``set_state`` writes it.
@@ -74,11 +78,14 @@ import numpy as np
 import sapien
 from sapien import physx
 
+from eadex.backends._assist import AssistController
+from eadex.backends._sapien_assist import assist_wrench, object_rows, send_assist
 from eadex.backends._sapien_build import SapienEnv, build_env, collision_words, pack_offsets, state_row
 from eadex.backends._sapien_fk import fk, fk_table, pose64
 from eadex.backends._state import contact_report, initial_state
 from eadex.backends.base import (
     CONTACT_TARGETS,
+    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -96,6 +103,7 @@ MAX_OBJECT_DIST = 100.0
 
 _COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
 _COL_HAND = _COL["hand"]
+_ZERO3 = np.zeros(3, dtype=np.float32)
 
 
 class SapienBackend:
@@ -121,6 +129,7 @@ class SapienBackend:
             self._closed = True
             raise
         self._index()
+        self._assist = AssistController(spec, self.num_envs)
         self._init_state()
 
     # ------------------------------------------------------------------ building
@@ -343,22 +352,50 @@ class SapienBackend:
             for setter, val in zip(self._envs[i].drive_setters, row):
                 setter(val)
 
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
+        self._check_open()
+        self._assist.set_target(pos, quat, angle, env_ids)
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains (see the protocol and ``AssistGains``)."""
+        self._check_open()
+        for i in self._assist.set_gains(gains, env_ids):
+            self._envs[i].obj.set_qf(np.zeros(1, dtype=np.float32))  # PhysX keeps joint forces
+
     # ------------------------------------------------------------------ stepping
+    def _substep(self, i: int) -> None:
+        """One PhysX step of env ``i`` (gravity compensation forces first)."""
+        for link, f in self._envs[i].gc_links:
+            link.add_force_torque(f, _ZERO3)
+        self._steps[i]()
+
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` PhysX steps per env); return the diverged mask."""
         self._check_open()
         bad = np.zeros(self.num_envs, dtype=bool)
-        zero = np.zeros(3, dtype=np.float32)
         stepped: list[int] = []
         packs: list[bytes] = []
-        for i, (env, physx_step) in enumerate(zip(self._envs, self._steps)):
-            if env.diverged:
-                bad[i] = True
-                continue
+        assisted = self._assist.active.any()
+        live = [i for i, env in enumerate(self._envs) if not env.diverged]
+        bad[[i for i, env in enumerate(self._envs) if env.diverged]] = True
+        if assisted:  # substep by substep: each assisted env's wrench from its state before the substep
+            aid = np.array([i for i in live if self._assist.active[i]], dtype=np.int64)
             for _ in range(self.spec.substeps):
-                for link, f in env.gc_links:
-                    link.add_force_torque(f, zero)
-                physx_step()
+                if len(aid):
+                    envs = [self._envs[i] for i in aid]
+                    w, tau = assist_wrench(self._assist, aid, object_rows(envs), self._com_off[aid])
+                    for env, wr, t in zip(envs, w, tau):
+                        send_assist(env, wr[0:3], t, float(wr[6]))
+                for i in live:
+                    self._substep(i)
+        for i in live:
+            env = self._envs[i]
+            if not assisted:
+                for _ in range(self.spec.substeps):
+                    self._substep(i)
             env.written = None
             stepped.append(i)
             if self._packed:  # read while the scene's data is still in the CPU caches
