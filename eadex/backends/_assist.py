@@ -206,3 +206,32 @@ class AssistController:
                 q[ok] = np.clip((m[ok] @ acc)[:, :, 0], -lim[ok], lim[ok])
         q[~self.active[ids]] = 0.0
         return q
+
+
+class AssistMixin:
+    """The protocol's two object-assistance methods for a backend that holds an
+    :class:`AssistController` as ``self._assist`` and defines ``_check_open()``; a backend whose
+    engine keeps applied forces overrides :meth:`_release_assist` to clear them for envs whose
+    assistance was switched off."""
+
+    _assist: AssistController
+
+    def _check_open(self) -> None:  # pragma: no cover - every backend defines its own
+        raise NotImplementedError
+
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
+        self._check_open()
+        self._assist.set_target(pos, quat, angle, env_ids)
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains (see the protocol and ``AssistGains``)."""
+        self._check_open()
+        off = self._assist.set_gains(gains, env_ids)
+        if len(off):
+            self._release_assist(np.asarray(off, dtype=np.int64))
+
+    def _release_assist(self, env_ids: np.ndarray) -> None:
+        """Clear what the engine keeps of the assistance wrench of ``env_ids`` (default: nothing)."""

@@ -35,11 +35,10 @@ from concurrent.futures import ThreadPoolExecutor
 import mujoco
 import numpy as np
 
-from eadex.backends._assist import AssistController
+from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends.base import (
     CONTACT_TARGETS,
-    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -67,7 +66,7 @@ def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return quat_rotate(q, v)
 
 
-class MujocoBackend:
+class MujocoBackend(AssistMixin):
     """Batched MuJoCo scene for one :class:`SceneSpec` (see module docstring)."""
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1, num_threads: int | None = None) -> None:
@@ -198,17 +197,9 @@ class MujocoBackend:
         for r, i in enumerate(ids):
             self._datas[i].ctrl[aid] = t[r]
 
-    def set_object_assist_target(
-        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
-    ) -> None:
-        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
-        self._check_open()
-        self._assist.set_target(pos, quat, angle, env_ids)
-
-    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
-        """Object-assistance gains (see the protocol and ``AssistGains``)."""
-        self._check_open()
-        for i in self._assist.set_gains(gains, env_ids):
+    def _release_assist(self, env_ids: np.ndarray) -> None:
+        """Clear the engine's applied assistance forces of envs whose assistance was switched off."""
+        for i in env_ids:
             self._datas[i].qfrc_applied[:] = 0.0
 
     def _apply_assist(self) -> None:

@@ -73,12 +73,11 @@ import numpy as np
 import torch
 import warp as wp
 
-from eadex.backends._assist import AssistController
+from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends._warp_torch import ContactViews, contact_cells, quat_rotate, report_arrays
 from eadex.backends.base import (
     CONTACT_TARGETS,
-    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -132,7 +131,7 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return t.detach().to(device="cpu", dtype=torch.float64).numpy()
 
 
-class MujocoWarpBackend:
+class MujocoWarpBackend(AssistMixin):
     """``num_envs`` worlds of one :class:`SceneSpec` in MuJoCo Warp (see module docstring).
 
     Args:
@@ -357,19 +356,9 @@ class MujocoWarpBackend:
         self._ctrl[rows[:, None], self._aid[None, :]] = targets.to(device=self.device, dtype=torch.float32)
 
     # ------------------------------------------------------------------ object assistance
-    def set_object_assist_target(
-        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
-    ) -> None:
-        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
-        self._check_open()
-        self._assist.set_target(pos, quat, angle, env_ids)
-
-    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
-        """Object-assistance gains (see the protocol and ``AssistGains``)."""
-        self._check_open()
-        off = self._assist.set_gains(gains, env_ids)
-        if len(off):
-            self._qfrc_applied[torch.as_tensor(off, dtype=torch.long, device=self.device)] = 0.0
+    def _release_assist(self, env_ids: np.ndarray) -> None:
+        """Clear the engine's applied assistance forces of envs whose assistance was switched off."""
+        self._qfrc_applied[torch.as_tensor(env_ids, dtype=torch.long, device=self.device)] = 0.0
 
     def _apply_assist(self) -> None:
         """Write every assisted world's wrench, from its current state, into ``qfrc_applied``."""

@@ -84,7 +84,7 @@ from collections.abc import Sequence
 import numpy as np
 import pybullet as p
 
-from eadex.backends._assist import AssistController
+from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._pybullet_assist import assist_wrench, send_assist
 from eadex.backends._pybullet_build import (
     Frames,
@@ -99,7 +99,6 @@ from eadex.backends._pybullet_pd import DynamicsReader, pd_groups, pd_torques, s
 from eadex.backends._state import contact_report, initial_state
 from eadex.backends.base import (
     CONTACT_TARGETS,
-    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -121,7 +120,7 @@ _COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
 ENV_CHUNK = 8
 
 
-class PybulletBackend:
+class PybulletBackend(AssistMixin):
     """Batched PyBullet scene for one :class:`SceneSpec` (see module docstring).
 
     Args:
@@ -371,19 +370,6 @@ class PybulletBackend:
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._targets[ids] = t
 
-    def set_object_assist_target(
-        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
-    ) -> None:
-        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
-        self._check_open()
-        self._assist.set_target(pos, quat, angle, env_ids)
-
-    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
-        """Object-assistance gains (see the protocol and ``AssistGains``)."""
-        self._check_open()
-        self._assist.set_gains(gains, env_ids)
-
-    # ------------------------------------------------------------------ stepping
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` physics steps per env); return the (N,) diverged mask."""
         self._check_open()

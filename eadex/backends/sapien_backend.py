@@ -78,14 +78,13 @@ import numpy as np
 import sapien
 from sapien import physx
 
-from eadex.backends._assist import AssistController
+from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._sapien_assist import assist_wrench, object_rows, send_assist
 from eadex.backends._sapien_build import SapienEnv, build_env, collision_words, pack_offsets, state_row
 from eadex.backends._sapien_fk import fk, fk_table, pose64
 from eadex.backends._state import contact_report, initial_state
 from eadex.backends.base import (
     CONTACT_TARGETS,
-    AssistGains,
     ContactReport,
     SimState,
     check_array,
@@ -106,7 +105,7 @@ _COL_HAND = _COL["hand"]
 _ZERO3 = np.zeros(3, dtype=np.float32)
 
 
-class SapienBackend:
+class SapienBackend(AssistMixin):
     """Batched SAPIEN 3 scene for one :class:`SceneSpec` (see module docstring)."""
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
@@ -352,20 +351,11 @@ class SapienBackend:
             for setter, val in zip(self._envs[i].drive_setters, row):
                 setter(val)
 
-    def set_object_assist_target(
-        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
-    ) -> None:
-        """Object-assistance target (see the protocol): bottom pose (k, 3), wxyz (k, 4), angle (k,)."""
-        self._check_open()
-        self._assist.set_target(pos, quat, angle, env_ids)
-
-    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
-        """Object-assistance gains (see the protocol and ``AssistGains``)."""
-        self._check_open()
-        for i in self._assist.set_gains(gains, env_ids):
+    def _release_assist(self, env_ids: np.ndarray) -> None:
+        """Clear the engine's applied assistance forces of envs whose assistance was switched off."""
+        for i in env_ids:
             self._envs[i].obj.set_qf(np.zeros(1, dtype=np.float32))  # PhysX keeps joint forces
 
-    # ------------------------------------------------------------------ stepping
     def _substep(self, i: int) -> None:
         """One PhysX step of env ``i`` (gravity compensation forces first)."""
         for link, f in self._envs[i].gc_links:
