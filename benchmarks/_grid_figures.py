@@ -92,28 +92,32 @@ def plot_success_bars(groups: Sequence[tuple[str, Mapping[str, Mapping[str, Any]
 
 
 def plot_metric_bars(
-    groups: Sequence[tuple[str, Mapping[str, tuple[float, float]]]], path: Path, title: str, ylabel: str
+    groups: Sequence[tuple[str, Mapping[str, tuple[float, float]]]],
+    path: Path,
+    title: str,
+    ylabel: str,
+    settings: Sequence[tuple[str, str, str]] = SETTINGS,
 ) -> Path:
     """Grouped bars of a metric (%) per label: {setting: (mean, std over seeds)} for the
-    :data:`SETTINGS` keys (ARCTIC ADD-AUC3)."""
+    ``settings`` keys (default :data:`SETTINGS`; ARCTIC ADD-AUC3)."""
     import numpy as np
 
     plt = C.pyplot()
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(groups) + 2), 4))
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.4 * len(groups) + 2), 4.4))
     x = np.arange(len(groups))
-    width = 0.8 / len(SETTINGS)
-    for k, (key, name, color) in enumerate(SETTINGS):
+    width = 0.8 / len(settings)
+    for k, (key, name, color) in enumerate(settings):
         vals = [g.get(key, (math.nan, math.nan)) for _, g in groups]
         means = [100 * m for m, _ in vals]
         stds = [100 * s for _, s in vals]
-        pos = x + (k - (len(SETTINGS) - 1) / 2) * width
+        pos = x + (k - (len(settings) - 1) / 2) * width
         bars = ax.bar(pos, np.nan_to_num(means), width, yerr=np.nan_to_num(stds), label=name, color=color, capsize=2)
         ax.bar_label(bars, labels=["–" if not math.isfinite(m) else f"{m:.0f}" for m in means], fontsize=7)
     ax.set_xticks(x, [label for label, _ in groups], fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_ylim(0, 105)
     ax.set_title(textwrap.fill(title, 90), fontsize=9)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=len(SETTINGS))
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=min(3, len(settings)))
     return C.save_figure(fig, path)
 
 

@@ -33,12 +33,25 @@ def _action_suffix(finger_action: str) -> str:
     return "" if finger_action == "residual" else f"-{finger_action}"
 
 
+def _clipped(demo: str, clip: str | None) -> str:
+    return demo if clip is None else f"{demo}@{clip}"
+
+
+def _clip_suffix(clip: str | None) -> str:
+    return "" if clip is None else f"-f{clip}"
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """Everything that defines one grid run (its result is reused only for an identical spec).
 
     ``finger_action``: ``"residual"`` (CPU-budget default) or ``"absolute"`` (DexMachina-style,
-    ``--paper-protocol``); the wrist is a residual in both. ``eval_seed``: the evaluation's seed."""
+    ``--paper-protocol``); the wrist is a residual in both. ``eval_seed``: the evaluation's seed.
+    ``curriculum``: train under DexMachina's object curriculum (``eadex.train.curriculum_schedule``
+    for the budget; evaluation without it) — the ARCTIC suite's setting (paper Table 1), where
+    ``fixed`` is "curriculum only" (DexMachina's) and ``anneal`` "curriculum + annealing" (the
+    paper's). ``clip``: ``"START-END"``, train and evaluate on frames [START, END) of the ARCTIC
+    sequence (its own frames, 30 fps) like DexMachina's ``--clip`` (None: the whole sequence)."""
 
     FOLDER: ClassVar[str] = "results"
 
@@ -55,17 +68,21 @@ class RunSpec:
     tau_k: float | None = None  # annealing contact-reward threshold; None = the trainer's default
     finger_action: str = "residual"
     eval_seed: int = EVAL_SEED
+    curriculum: bool = False
+    clip: str | None = None
 
     @property
     def key(self) -> str:
         """File-name key of the run."""
         base = f"{self.hand}-{self.object}-s{self.seed}-{self.mode}"
-        return _task_prefix(self.suite, self.demo) + base + _action_suffix(self.finger_action)
+        tail = _action_suffix(self.finger_action) + "-curr" * self.curriculum + _clip_suffix(self.clip)
+        return _task_prefix(self.suite, self.demo) + base + tail
 
     @property
     def task(self) -> tuple[str, str, str, str]:
-        """(suite, demo, hand, object): what a baseline and the anneal/fixed pairs share."""
-        return (self.suite, self.demo, self.hand, self.object)
+        """(suite, demo, hand, object): what a baseline and the anneal/fixed pairs share (a clip is
+        part of the demo: ``arctic:SEQ@START-END``)."""
+        return (self.suite, _clipped(self.demo, self.clip), self.hand, self.object)
 
 
 @dataclass(frozen=True)
@@ -85,17 +102,19 @@ class BaselineSpec:
     suite: str = "lowcost"
     finger_action: str = "residual"
     eval_seed: int = EVAL_SEED
+    clip: str | None = None
 
     @property
     def key(self) -> str:
         """File-name key of the baseline."""
         base = f"baseline-{self.policy}-{self.hand}-{self.object}"
-        return _task_prefix(self.suite, self.demo) + base + _action_suffix(self.finger_action)
+        tail = _action_suffix(self.finger_action) + _clip_suffix(self.clip)
+        return _task_prefix(self.suite, self.demo) + base + tail
 
     @property
     def task(self) -> tuple[str, str, str, str]:
         """(suite, demo, hand, object) of the task this baseline belongs to."""
-        return (self.suite, self.demo, self.hand, self.object)
+        return (self.suite, _clipped(self.demo, self.clip), self.hand, self.object)
 
     @classmethod
     def for_run(cls, spec: RunSpec, policy: str) -> BaselineSpec:
@@ -110,6 +129,7 @@ class BaselineSpec:
             suite=spec.suite,
             finger_action=spec.finger_action,
             eval_seed=spec.eval_seed,
+            clip=spec.clip,
         )
 
 

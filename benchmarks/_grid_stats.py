@@ -35,7 +35,8 @@ def is_ok(res: dict[str, Any]) -> bool:
 def task_of(res: dict[str, Any]) -> Task:
     """(suite, demo, hand, object) of a run or baseline result."""
     s = res["spec"]
-    return (s.get("suite", "lowcost"), s.get("demo", "hold"), s["hand"], s["object"])
+    demo = s.get("demo", "hold") + (f"@{s['clip']}" if s.get("clip") else "")  # a clip is part of the demo
+    return (s.get("suite", "lowcost"), demo, s["hand"], s["object"])
 
 
 def value(res: dict[str, Any], metric: str = "success_rate") -> float:
@@ -200,3 +201,34 @@ def first_divergence(anneal_rows: list[dict[str, Any]], fixed_rows: list[dict[st
             if not same:
                 return f"epoch {a['epoch']} {k} ({x} vs {y})"
     return None
+
+
+def episode_bootstrap(
+    results: list[dict[str, Any]], metric: str = "add_auc3", n_boot: int = 10_000, seed: int = 0, level: float = 0.95
+) -> dict[str, Any]:
+    """Mean of ``metric`` over the evaluation episodes of the ok ``results`` pooled (their
+    per-episode values ``eval[metric + "_episodes"]``; a result without them counts as one value,
+    its mean) with a percentile bootstrap interval that resamples episodes within each run
+    (stratified: every resample keeps each run's episode count), so it is the evaluation noise of
+    these policies; ``n`` episodes, ``runs``. NaNs without values."""
+    groups = []
+    for r in results:
+        if not is_ok(r):
+            continue
+        ev = r["eval"]
+        vals = ev.get(f"{metric}_episodes")
+        vals = vals if vals else ([ev[metric]] if ev.get(metric) is not None else [])
+        v = np.asarray([float(x) for x in vals if x is not None and math.isfinite(float(x))])
+        if v.size:
+            groups.append(v)
+    if not groups:
+        return {"mean": math.nan, "lo": math.nan, "hi": math.nan, "n": 0, "runs": 0}
+    rng = np.random.default_rng(seed)
+    total = np.zeros(n_boot)
+    for v in groups:
+        total += v[rng.integers(0, v.size, size=(n_boot, v.size))].sum(axis=1)
+    n = sum(v.size for v in groups)
+    tail = (1.0 - level) / 2
+    lo, hi = np.quantile(total / n, [tail, 1.0 - tail])
+    mean = float(np.concatenate(groups).mean())
+    return {"mean": mean, "lo": float(lo), "hi": float(hi), "n": int(n), "runs": len(groups)}

@@ -425,63 +425,6 @@ def lowcost_section(
     return md
 
 
-def arctic_section(
-    out: Path, arc: list[dict[str, Any]], base_res: list[dict[str, Any]], args: argparse.Namespace, facts: dict
-) -> list[str]:
-    """Markdown, figure and CSVs of the ARCTIC suite (paper Table 1, ADD-AUC3)."""
-    md = ["## ARCTIC sequences (paper Table 1, ADD-AUC3)\n\n"]
-    if not arc:
-        return md + ["No ARCTIC run finished.\n\n"]
-    metric = "add_auc3"
-    tasks = sorted({S.task_of(r) for r in arc})
-    seeds = sorted({r["spec"]["seed"] for r in arc})
-    groups = S.by_task_mode(arc)
-    base = {S.task_of(r): r for r in base_res if r["spec"]["policy"] == "replay"}
-    pairs, _ = S.pair_up(arc)
-    per, overall = S.paired_differences(pairs, tasks, metric)
-
-    def ms(t: S.Task, mode: str) -> tuple[float, float]:
-        v = [S.value(r, metric) for r in groups.get((t, mode), []) if S.is_ok(r)]
-        return C.nanmean(v), S.sample_std(v)
-
-    rows, bar_groups = [], []
-    for t in tasks:
-        b = S.value(base[t], metric) if t in base else math.nan
-        fx, an = ms(t, "fixed"), ms(t, "anneal")
-        rows.append(
-            {"hand": t[2], "sequence": t[1].split(":", 1)[-1], "replay": 100 * b, "fixed": _ms(fx), "anneal": _ms(an),
-             "d": diff_ci(per[t]), "pairs": per[t]["pairs"]}
-        )  # fmt: skip
-        bar_groups.append((f"{t[2]}\n{t[3]}", {"replay": (b, math.nan), "fixed": fx, "anneal": an}))
-    rows.append({"hand": "**all**", "d": diff_ci(overall), "pairs": overall["pairs"]})
-    n = facts["episodes"]
-    md.append(
-        C.markdown_table(
-            rows,
-            ["hand", "sequence", "replay", "fixed", "anneal", "d", "pairs"],
-            [
-                "hand",
-                "sequence",
-                f"replay ADD-AUC3 % ({n} ep.)",
-                f"fixed (DexMachina-style) % ({len(seeds)} seeds)",
-                f"EaDex annealing % ({len(seeds)} seeds)",
-                "anneal − fixed pp [bootstrap 95% CI]",
-                "pairs",
-            ],
-        )  # fmt: skip
-    )
-    bars = F.plot_metric_bars(
-        bar_groups,
-        out / "arctic_add_auc.png",
-        f"ARCTIC: ADD-AUC3, replay vs fixed vs annealing ({n} eval episodes, {len(seeds)} seeds, mean ± std)",
-        "ADD-AUC3 (%)",
-    )
-    md += ["\n", C.md_image(bars, out, f"ARCTIC ADD-AUC3, {len(seeds)} seeds"), "\n", run_table(arc), "\n"]
-    _csv(out / "grid_arctic.csv", [_flat(r) for r in arc])
-    _csv(out / "grid_arctic_paired.csv", _paired_csv(per, overall))
-    return md
-
-
 def summarize(
     out: Path,
     specs: list[RunSpec],
@@ -502,6 +445,8 @@ def summarize(
     if not specs:
         return C.atomic_write_text(out / "summary.md", "".join(md + ["No run planned.\n"]))
     text, facts = protocol(specs, baselines, args)
+    if not any(s.suite == "lowcost" for s in specs):  # ARCTIC only: its section states its own protocol
+        text = "## Protocol\n\n"
     pairs, problems = S.pair_up(results)
     md += [text, pairing_line(out, pairs, problems, results), "\n", C.info_block(C.machine_info()), "\n"]
     if facts["seeds"] and facts["seeds"] < 5 and getattr(args, "paper_protocol", False):
@@ -514,6 +459,8 @@ def summarize(
         md += lowcost_section(out, low, low_base, tasks, policies, args, facts, notes)
     if getattr(args, "arctic", False):
         arc_facts = {**facts, "episodes": facts["episodes"]}
+        from _grid_arctic import arctic_section
+
         md += arctic_section(out, arc, [r for r in base_res if r["spec"].get("suite") == "arctic"], args, arc_facts)
     failed = [r for r in results + base_res if r.get("status") != "ok"]
     if failed or missing or base_missing or notes:

@@ -16,6 +16,19 @@ the paired anneal − fixed differences with bootstrap intervals, the budget of 
 figures (``heatmap_anneal.png``, ``anneal_vs_fixed.png``, ``curves.png``; with ``--arctic`` the
 ARCTIC suite scored by ADD-AUC3, ``arctic_add_auc.png``).
 
+The ARCTIC suite is the paper's Table 1 protocol: the Ability hand (``--arctic-hands``, default
+``ability`` when that hand is built in) × ``ketchup_use_01``, ``mixer_use_01``, ``waffleiron_use_01``
+(``$EADEX_SHARED/data/arctic``; the real ARCTIC objects imported, the sequences retargeted), every
+run trained under DexMachina's object curriculum (virtual object controllers whose gains decay,
+``eadex.train.curriculum_schedule`` scaled to the budget; ``--no-arctic-curriculum`` drops it) with
+the object free to be carried off the platform's footprint (``TaskConfig.free_carry``), evaluated
+without the object controllers. Its two modes are "curriculum only" (``fixed``: DexMachina's
+setting) and "curriculum + annealing" (``anneal``: the paper's), paired by seed, scored by ADD-AUC3
+with bootstrap intervals and shown next to DexMachina's published numbers (a different budget)::
+
+    python benchmarks/grid.py --arctic --arctic-only --quick --workers 2       # Table 1, tiny budget
+    python benchmarks/grid.py --arctic --arctic-only --iterations 1000 --num-envs 32 --arctic-seeds 0 1 2
+
 Protocols: the default is the CPU-budget one (residual finger actions: a zero action replays the
 demo); ``--paper-protocol`` uses DexMachina's action space (absolute finger actions, residual
 wrist) and 5 seeds unless ``--seeds`` says otherwise.
@@ -39,7 +52,6 @@ import socket
 import sys
 import time
 import traceback
-from collections.abc import Callable
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
@@ -47,6 +59,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
+import _grid_tasks  # noqa: E402
 from _grid_results import (  # noqa: E402
     EVAL_SEED,
     BaselineSpec,
@@ -59,14 +72,31 @@ from _grid_results import (  # noqa: E402
     result_path,
 )
 from _grid_summary import relative_improvement, summarize  # noqa: E402
+from _grid_tasks import (  # noqa: E402
+    ARCTIC_HAND,
+    ARCTIC_QUICK,
+    ARCTIC_SEQUENCES,
+    annealing_for,
+    arctic_sequence_path,
+    default_arctic_hands,
+    demo_path_for,
+    env_object,
+    same_run_config,
+    task_config,
+)
 
 from eadex import hands, objects  # noqa: E402
 from eadex.checkpoints import CheckpointStore  # noqa: E402
 
 __all__ = [
+    "ARCTIC_SEQUENCES",
     "BaselineSpec",
     "RunSpec",
     "annealing_for",
+    "arctic_sequence_path",
+    "demo_path_for",
+    "env_object",
+    "task_config",
     "main",
     "plan",
     "plan_baselines",
@@ -83,110 +113,9 @@ FINGER_ACTIONS = ("residual", "absolute")
 #: seeds per task: the CPU-budget default and ``--paper-protocol``'s
 DEFAULT_SEEDS = (0, 1, 2)
 PAPER_SEEDS = (0, 1, 2, 3, 4)
-#: ARCTIC sequences in ``$EADEX_SHARED/data/arctic/sequences`` (object = the name's first word)
-ARCTIC_SEQUENCES = ("mixer_use_01", "waffleiron_use_01")
 
 
 # ---------------------------------------------------------------------------- one run (in a Ray worker)
-def annealing_for(spec: RunSpec, rewards: Any, replay: dict[str, float] | None = None) -> Any:
-    """The annealing schedule of a run, or None to let the Trainer calibrate it on the demo replay.
-
-    fixed: disabled (weights never change). anneal: the Trainer's calibrated schedule; with ``--tau-k``
-    or a budget under 60 epochs it is built here (calibrated from ``replay`` when given) and, for short
-    budgets, compressed (window it/8, wait it/4, cooldown it/8)."""
-    from eadex.train import calibrated_annealing, default_annealing
-
-    it = spec.iterations
-    if spec.mode == "fixed":
-        return replace(default_annealing(rewards, it), enabled=False)
-    if spec.tau_k is None and it >= 60:
-        return None
-    ann = calibrated_annealing(rewards, replay, it) if replay is not None else default_annealing(rewards, it)
-    if spec.tau_k is not None:
-        ann = replace(ann, tau_k=spec.tau_k)
-    if it < 60:
-        ann = replace(ann, window=max(2, it // 8), e_wait=max(1, it // 4), cooldown=max(1, it // 8))
-    return replace(ann, enabled=True)
-
-
-def same_run_config(stored: Any, cfg: Any) -> bool:
-    """Whether a run folder's config is ``cfg`` (a None annealing matches the Trainer's calibrated one)."""
-    if cfg.annealing is None:
-        cfg = replace(cfg, annealing=stored.annealing)
-    return bool(stored == cfg)
-
-
-def arctic_builder() -> tuple[Callable[[Any, str], Any] | None, str]:
-    """(``retarget(ProcessedSequence, hand) -> RetargetedDemo``, "") or (None, why it is unavailable)."""
-    try:
-        from eadex.demo.retarget import human_from_processed, retarget_demo
-    except ImportError as e:
-        return None, f"the retargeting module does not provide human_from_processed/retarget_demo ({e})"
-
-    def build(seq: Any, hand: str) -> Any:
-        demo, _ = retarget_demo(human_from_processed(seq), hand)
-        return demo
-
-    return build, ""
-
-
-def arctic_sequence_path(seq: str) -> Path:
-    """The processed ARCTIC sequence file (needs EADEX_SHARED)."""
-    from eadex.paths import shared_dir
-
-    root = shared_dir()
-    if root is None:
-        raise FileNotFoundError("EADEX_SHARED is not set: the ARCTIC sequences live in $EADEX_SHARED/data/arctic")
-    p = root / "data" / "arctic" / "sequences" / f"{seq}.npy"
-    if not p.is_file():
-        raise FileNotFoundError(f"ARCTIC sequence {p} not found")
-    return p
-
-
-def demo_path_for(spec: Spec, out: Path) -> Path | None:
-    """The demo file of a run (built and cached under OUT/demos), or None for the built-in demo."""
-    folder = out / "demos"
-    if spec.demo == "builtin":
-        return None
-    if spec.demo == "hold":
-        return C.demo_file(spec.hand, spec.object, "hold", folder)
-    if spec.demo.startswith("arctic:"):
-        seq = spec.demo.split(":", 1)[1]
-        path = folder / f"arctic-{spec.hand}-{seq}.npz"
-        if not path.is_file():
-            fn, why = arctic_builder()
-            if fn is None:
-                raise RuntimeError(why)
-            from eadex.demo.arctic import read_processed
-
-            demo = fn(read_processed(arctic_sequence_path(seq)), spec.hand)
-            if demo.meta.get("source") != "arctic":  # tag the suite's demos (kept: the retargeter's own source)
-                demo = replace(demo, meta={**demo.meta, "source": "arctic", "source_detail": demo.meta.get("source")})
-            demo.save(path)
-        return path
-    p = Path(spec.demo)
-    if not p.is_file():
-        raise FileNotFoundError(f"demo {spec.demo!r} is not builtin, hold, arctic:SEQ or an existing file")
-    return p
-
-
-def env_object(spec: Spec, out: Path) -> str:
-    """What the env loads as the object: the built-in asset, or for the ARCTIC suite the real ARCTIC
-    object imported (frames kept, so ARCTIC object poses apply) into ``OUT/objects/arctic_<name>``."""
-    if spec.suite != "arctic":
-        return spec.object
-    folder = out / "objects" / f"arctic_{spec.object}"
-    if not (folder / "meta.json").is_file():
-        from eadex.objects.importer import import_arctic
-        from eadex.paths import shared_dir
-
-        root = shared_dir()
-        if root is None:
-            raise FileNotFoundError("EADEX_SHARED is not set: the ARCTIC objects live in $EADEX_SHARED/data/arctic")
-        import_arctic(root / "data" / "arctic" / "objects" / spec.object, folder)
-    return str(folder.resolve())
-
-
 def _new_result(spec: Spec, out: Path) -> dict[str, Any]:
     """The result skeleton of a run or baseline (status "failed" until it finishes)."""
     prev = read_result(result_path(out, spec)) or {}
@@ -207,31 +136,6 @@ def _finish(result: dict[str, Any], spec: Spec, out: Path, t0: float) -> dict[st
     result["finished_utc"] = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
     C.write_json(result_path(out, spec), result)
     return result
-
-
-def task_config(spec: Spec, out: Path) -> Any:
-    """The TrainConfig of ``spec``'s task (hand, object, backend, demo, action space); for a run
-    also its budget and seed."""
-    from eadex.task import TaskConfig
-    from eadex.train import TrainConfig
-
-    demo_path = demo_path_for(spec, out)
-    cfg = TrainConfig(
-        hand=spec.hand,
-        object=env_object(spec, out),
-        backend=spec.backend,
-        task=TaskConfig(finger_action=spec.finger_action),
-        demo_path=str(demo_path) if demo_path else None,
-    )
-    if isinstance(spec, RunSpec):
-        cfg = replace(
-            cfg,
-            num_envs=spec.num_envs,
-            iterations=spec.iterations,
-            seed=spec.seed,
-            checkpoint_every=max(1, min(10, spec.iterations // 4)),
-        )
-    return cfg
 
 
 def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
@@ -285,6 +189,18 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
             "annealing": {k: getattr(ann, k) for k in ("enabled", "tau_k", "t_stable", "window", "e_wait", "cooldown")},
             "reward_con": last.get("reward_con"),
         }
+        if trainer.curriculum is not None:
+            first = history[0] if history else {}
+            result["train"]["curriculum"] = {
+                "kp_first": first.get("curr_kp"),
+                "kp_last": last.get("curr_kp"),
+                "kp_min_before_hard_stop": min(
+                    (m["curr_kp"] for m in history if not m.get("curr_cond_hard_stop")), default=None
+                ),
+                "decays": trainer.curriculum.num_decays,
+                "dialbacks": trainer.curriculum.num_dialbacks,
+                "zero_epoch": trainer.cfg.curriculum.zero_epoch if trainer.cfg.curriculum else None,
+            }
         t1 = time.time()
         n = spec.eval_episodes
         with C.quiet_stdout():
@@ -365,11 +281,17 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
         for s in args.seeds or DEFAULT_SEEDS
         for m in args.modes
     ]
+    if getattr(args, "arctic_only", False):
+        specs = []
     if args.arctic:
+        arctic = dict(
+            curriculum=not getattr(args, "no_arctic_curriculum", False),
+            clip=getattr(args, "arctic_clip", None),
+        )
         for seq in args.arctic_sequences:
             obj = seq.split("_", 1)[0]
             specs += [
-                RunSpec(hand=h, object=obj, seed=s, mode=m, demo=f"arctic:{seq}", suite="arctic", **common)  # type: ignore[arg-type]
+                RunSpec(hand=h, object=obj, seed=s, mode=m, demo=f"arctic:{seq}", suite="arctic", **common, **arctic)  # type: ignore[arg-type]
                 for h in args.arctic_hands
                 for s in args.arctic_seeds or PAPER_SEEDS
                 for m in args.modes
@@ -402,6 +324,8 @@ def _progress(res: dict[str, Any]) -> str:
     if res["status"] != "ok":
         return f"FAILED {str(res.get('error', ''))[:120]}"
     ev = res.get("eval") or {}
+    if (res.get("spec") or {}).get("suite") == "arctic" and ev.get("add_auc3") is not None:
+        return f"ADD-AUC3 {100 * ev['add_auc3']:.1f} % over {ev.get('episodes')} episodes"
     lo, hi = ev.get("success_ci95") or (math.nan, math.nan)
     rate = ev.get("success_rate", math.nan)
     return f"success {rate:.2f} [{lo:.2f}, {hi:.2f}] of {ev.get('episodes')} episodes"
@@ -490,10 +414,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--tau-k", type=float, default=None, help="annealing threshold τ_k (default: the trainer's)")
     ap.add_argument("--demo", choices=("builtin", "hold"), default=None, help="default: builtin when importable")
-    ap.add_argument("--arctic", action="store_true", help="also run the ARCTIC suite (ADD-AUC3)")
-    ap.add_argument("--arctic-hands", nargs="+", default=list(hands.names()))
+    ap.add_argument("--arctic", action="store_true", help="also run the ARCTIC suite (paper Table 1, ADD-AUC3)")
+    ap.add_argument("--arctic-only", action="store_true", help="with --arctic: only the ARCTIC suite")
+    ap.add_argument(
+        "--arctic-hands",
+        nargs="+",
+        default=default_arctic_hands(),
+        help=f"default: {ARCTIC_HAND} (Table 1's hand) when built in, else every hand",
+    )
     ap.add_argument("--arctic-sequences", nargs="+", default=list(ARCTIC_SEQUENCES))
     ap.add_argument("--arctic-seeds", type=int, nargs="+", default=None, help="default 0 … 4")
+    ap.add_argument(
+        "--arctic-clip",
+        default=None,
+        metavar="START-END",
+        help="train and evaluate on frames [START, END) of each ARCTIC sequence (30 fps), like DexMachina's --clip "
+        f"(default: the whole sequence; --quick: {ARCTIC_QUICK[3]})",
+    )
+    ap.add_argument(
+        "--no-arctic-curriculum",
+        action="store_true",
+        help="ARCTIC runs without DexMachina's object curriculum (annealing vs fixed weights alone)",
+    )
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local Ray CPUs (one run each)")
     ap.add_argument("--address", default=None, help="Ray cluster address (default: start Ray locally)")
     ap.add_argument("--out", type=Path, default=Path("results/grid"))
@@ -505,7 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="the full 3×3×{anneal,fixed} grid + baselines, 1 seed, tiny budget (about 10–15 min on 2 cores)",
+        help="the full 3×3×{anneal,fixed} grid + baselines, 1 seed, tiny budget (about 10–15 min on 2 cores); "
+        f"ARCTIC: {ARCTIC_QUICK[0]} iterations × {ARCTIC_QUICK[1]} envs, {ARCTIC_QUICK[2]} eval episodes, "
+        f"sequence frames {ARCTIC_QUICK[3]}",
     )
     return ap
 
@@ -519,16 +463,27 @@ def resolve_args(args: argparse.Namespace) -> argparse.Namespace:
                 f"grid: --tasks {t!r}: expected HAND:OBJECT, HAND in {list(hands.names())}, "
                 f"OBJECT in {list(objects.names())}"
             )
+    if getattr(args, "arctic_clip", None):
+        try:
+            _grid_tasks.parse_clip(args.arctic_clip)
+        except ValueError as e:
+            raise SystemExit(f"grid: --arctic-clip: {e}") from None
     paper = bool(args.paper_protocol)
     if args.finger_action is None:
         args.finger_action = "absolute" if paper else "residual"
     if args.baselines is None:
         args.baselines = list(BASELINE_POLICIES) if args.finger_action == "absolute" else ["replay"]
-    if args.quick:
+    if args.quick and getattr(args, "arctic_only", False):
+        args.iterations, args.num_envs, args.eval_episodes, clip = ARCTIC_QUICK
+        args.arctic_clip = args.arctic_clip or clip
+        args.seeds = args.seeds or [0]
+        args.arctic_seeds = args.arctic_seeds or [0]
+    elif args.quick:
         args.iterations, args.num_envs, args.eval_episodes = 60, 16, 16
         args.seeds = args.seeds or [0]
         args.arctic_seeds = args.arctic_seeds or [0]
         args.arctic_hands = args.arctic_hands[:1]
+        args.arctic_clip = args.arctic_clip or ARCTIC_QUICK[3]
     args.seeds = list(args.seeds or (PAPER_SEEDS if paper else DEFAULT_SEEDS))
     args.arctic_seeds = list(args.arctic_seeds or PAPER_SEEDS)
     args.demo = args.demo or C.default_demo_kind()
@@ -547,7 +502,7 @@ def main(argv: list[str] | None = None) -> int:
             "success stays near 0; these numbers test the machinery, not the method"
         )
     if args.arctic:
-        fn, why = arctic_builder()
+        fn, why = _grid_tasks.arctic_builder()
         if fn is None:
             notes.append(f"ARCTIC suite skipped: {why}")
             args.arctic = False
@@ -568,8 +523,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(specs)} runs + {len(baselines)} baselines planned, {n_todo} of {n_all} to run -> {out}", flush=True)
     jobs: list[Spec] = [*base_todo, *todo]
     if jobs and not args.summary_only:
-        for spec in jobs:  # import the ARCTIC objects once, before the workers need them
+        for spec in jobs:  # import the ARCTIC objects and retarget their sequences once, before the workers need them
             env_object(spec, out)
+            if spec.suite == "arctic":
+                demo_path_for(spec, out)
         try:
             import ray  # noqa: F401
         except ImportError:

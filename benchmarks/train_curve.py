@@ -47,13 +47,13 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     run_dir = Path(args["out"]) / f"{'anneal' if args['anneal'] else 'fixed'}-s{args['seed']}"
     tr = Trainer(cfg, run_dir)
     # evaluation runs on its own envs so that it never disturbs the training episodes
-    eval_env = cfg.make_env(num_envs=min(8, args["eval_episodes"]), seed=10_000 + cfg.seed)
+    eval_env = cfg.make_env(num_envs=min(8, args["eval_episodes"]), seed=10_000 + cfg.seed, task=cfg.eval_task())
     rows: list[dict[str, Any]] = []
     budget = args["minutes"] * 60.0
     start = time.time()
     eval_time = 0.0
     while time.time() - start - eval_time < budget:
-        m = tr.train(iterations=1)[0]
+        m = tr.train_iteration()  # no checkpoint per iteration (one at the end)
         row = {
             "setting": "anneal" if args["anneal"] else "fixed",
             "seed": args["seed"],
@@ -73,7 +73,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
             eval_time += time.time() - t0
         rows.append(row)
         print(json.dumps(row), flush=True)
-    tr.save(run_dir / "checkpoints" / "latest.pt")
+    tr.save()  # checkpoints/ckpt_NNNNNN.pt (the newest is what ``eadex eval`` loads)
     tr.close()
     eval_env.close()
     return rows

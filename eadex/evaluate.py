@@ -8,6 +8,10 @@ horizon (:mod:`eadex.metrics`). Episodes differ through the env's seeded reset r
 (object placement, start pose); ``seed`` picks the evaluation's draws. With ``video`` the first
 evaluated episode(s) are also filmed as H.264 MP4 (:class:`eadex.recorder.EpisodeRecorder`; it only
 watches, so the numbers are those of the same evaluation without video).
+
+Evaluation always runs with the object assistance off (:meth:`TrainConfig.eval_task`), whatever the
+run trained with: a run trained under DexMachina's curriculum (virtual object controllers) is
+scored on what its hands do alone, as DexMachina evaluates (``object_assist`` false in every result).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import torch
 
 from eadex import rsl_rl_compat
 from eadex.checkpoints import CheckpointError, CheckpointStore, load_checkpoint
-from eadex.env import EaDexEnv
+from eadex.env import EaDexEnv, Mode
 from eadex.metrics import add_auc, sample_part_points
 from eadex.rollout import EpisodeResult, StepHook, rollout, summarize
 from eadex.stats import success_summary
@@ -75,7 +79,8 @@ def rollout_episodes(
     """Run ``act(obs) -> actions`` until ``episodes`` episodes have finished (:func:`eadex.rollout.rollout`;
     RolloutBudgetError when ``max_steps`` ends first) and aggregate them (module docstring): success
     rate and Wilson interval, per-episode final angles (deg) and their mean, mean length (control
-    steps), diverged count, and with ``compute_add`` the mean ADD-AUC and ADD-AUC3. ``on_step``:
+    steps), diverged count, and with ``compute_add`` the mean ADD-AUC and ADD-AUC3 (and the
+    per-episode ADD-AUC3 values, ``add_auc3_episodes``). ``on_step``:
     :func:`~eadex.rollout.rollout`'s per-step hook (e.g. an :class:`~eadex.recorder.EpisodeRecorder`)."""
     results = rollout(env, act, episodes, max_steps=max_steps, trajectories=compute_add, on_step=on_step)
     s = summarize(results)
@@ -91,6 +96,7 @@ def rollout_episodes(
         adds = [add_auc(env.spec.object, pts, *_sim_and_reference(env, r), horizon=_horizon(env, r)) for r in results]
         out["add_auc"] = float(np.mean([a["add_auc"] for a in adds]))
         out["add_auc3"] = float(np.mean([a["add_auc3"] for a in adds]))
+        out["add_auc3_episodes"] = [float(a["add_auc3"]) for a in adds]
     return out
 
 
@@ -123,7 +129,8 @@ def _evaluate(
     video_episodes: int = 1,
 ) -> dict[str, Any]:
     torch.manual_seed(seed)
-    env = cfg.make_env(num_envs=num_envs, seed=seed, mode="replay" if policy == "replay" else "train")
+    mode: Mode = "replay" if policy == "replay" else "train"
+    env = cfg.make_env(num_envs=num_envs, seed=seed, mode=mode, task=cfg.eval_task())  # no object assistance
     rec = None
     try:
         if video is not None:  # film the first episode of envs 0 .. video_episodes - 1
@@ -142,6 +149,7 @@ def _evaluate(
         if rec is not None:
             rec.close()
     res.update({"policy": policy, "backend": cfg.backend, "hand": cfg.hand, "object": cfg.object, "seed": seed})
+    res["object_assist"] = env.assist is not None and bool(env.assist.active.any())
     if rec is not None and video is not None:
         res["videos"] = rec.write(video, stem=f"{cfg.hand}-{cfg.object}-{cfg.backend}-{policy}-s{seed}")
     return res

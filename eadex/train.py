@@ -4,7 +4,12 @@ The loop is rsl-rl's own (``OnPolicyRunner.learn``); EaDex hooks into it at two 
 none of it. The vec env (:class:`~eadex.vecenv.RslRlVecEnv`) sees every step and, at the end of
 each rollout (epoch), hands its signals to :meth:`Trainer._on_rollout_end`, where the
 :class:`~eadex.rewards.annealing.DemoAnnealer` gets that epoch's mean contact reward and mean
-episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc for the next rollout. After the
+episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc for the next rollout; with
+``TrainConfig.curriculum`` the :class:`~eadex.rewards.curriculum.ObjectCurriculum` (DexMachina's
+virtual object controllers) gets the epoch's progress records there too — per reset batch, each
+reward key's weighted episode sum / max episode length and the progressed length
+(:class:`~eadex.vecenv.RolloutStats`) — and sets the env's object-assistance gains for the next
+rollout. Annealer and curriculum are independent: either, both or neither run. After the
 PPO update, :meth:`Trainer._on_iteration` (:func:`eadex.rsl_rl_compat.add_iteration_hook`) writes
 the epoch's metrics and checkpoints. rsl-rl's logger (``TrainConfig.logger``: TensorBoard, W&B or
 Neptune) logs its own statistics plus the ``EaDex/*`` metrics, the full run config (text and
@@ -40,11 +45,13 @@ from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
 from eadex import rsl_rl_compat
+from eadex.backends.base import AssistGains
 from eadex.checkpoints import CheckpointError, CheckpointStore
 from eadex.cli import config_args
 from eadex.env import EaDexEnv
 from eadex.io import atomic_write_text
 from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer
+from eadex.rewards.curriculum import GAIN_TERMS, REWARD_KEYS, CurriculumSignals, ObjectCurriculum
 from eadex.rollout import StepView, rollout, summarize
 from eadex.runlog import append_metrics, truncate_metrics
 from eadex.train_config import (
@@ -54,6 +61,7 @@ from eadex.train_config import (
     annealing_schedule,
     calibrated_annealing,
     config_from_json,
+    curriculum_schedule,
     default_annealing,
     hparams,
     load_run_config,
@@ -92,8 +100,12 @@ CALIBRATION_EPISODES = 4
 
 
 def measure_replay(cfg: TrainConfig) -> dict[str, float]:
-    """:func:`replay_baseline` of :data:`CALIBRATION_EPISODES` envs of run ``cfg`` on its backend."""
+    """:func:`replay_baseline` of :data:`CALIBRATION_EPISODES` envs of run ``cfg`` on its backend (on
+    the task it trains on: with a curriculum, the object assisted at the curriculum's initial gains)."""
     env = cfg.make_env(num_envs=CALIBRATION_EPISODES, mode="replay")
+    c = cfg.curriculum
+    if c is not None:  # the object assistance as training starts: the curriculum's initial gains
+        env.set_assist_gains(AssistGains.constant(env.num_envs, c.kp_init, c.kv_init, c.force_range_init))
     try:
         return replay_baseline(env)
     finally:
@@ -162,8 +174,8 @@ class Trainer:
     ``tau_k`` and ``t_stable``). ``resume=True`` continues from the newest valid checkpoint
     (damaged newer ones are skipped and listed in :attr:`resume_note`): PPO state, annealer,
     counters, RNG states, the env's episodes (simulator state, demo frames, episode statistics)
-    and the observations the policy acts on next, with ``metrics.jsonl`` cut back to it, so the
-    resumed run continues the original one exactly.
+    and the observations the policy acts on next, the curriculum (its gains re-applied to the
+    env), with ``metrics.jsonl`` cut back to it, so the resumed run continues the original one exactly.
     """
 
     def __init__(
@@ -220,6 +232,10 @@ class Trainer:
             zero_last_linear(self.alg.get_policy())
         self.annealer = DemoAnnealer(cfg.resolved_annealing())
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
+        #: DexMachina's object curriculum (None without ``cfg.curriculum``); its gains are the env's
+        self.curriculum = self._make_curriculum(cfg)
+        #: the curriculum's metrics of the last rollout, until the PPO update
+        self._curr_metrics: dict[str, float] = {}
         self.iteration = 0
         self.env_steps = 0
         self.wall_time = 0.0
@@ -258,11 +274,36 @@ class Trainer:
             ann = config_args.build(AnnealingConfig, {**to_jsonable(ann), **over}, "annealing")
         return replace(cfg, annealing=ann)
 
+    def _make_curriculum(self, cfg: TrainConfig) -> ObjectCurriculum | None:
+        """The curriculum over the reward keys with a weight > 0 (DexMachina's ``get_reward_keys``),
+        its initial gains set in the env (built with the assistance on: ``cfg.train_task()``)."""
+        if cfg.curriculum is None:
+            return None
+        w = cfg.task.rewards.weights(self.annealer.w_imi, self.annealer.w_bc)
+        keys = [k for k in REWARD_KEYS if w[k] > 0]
+        cur = ObjectCurriculum(cfg.curriculum, self.env.num_envs, self.env.max_episode_steps, keys)
+        self.env.set_assist_gains(cur.current())
+        return cur
+
+    def _curriculum_metrics(self, records: int, changed: bool) -> dict[str, float]:
+        """``curr_kp`` / ``curr_kv`` / ``curr_fr``: the mean over envs and DoFs of the gains now in
+        force; ``curr_<entry>`` of :meth:`ObjectCurriculum.log` (its upper bounds as
+        ``curr_kp_upper`` …, window means, conditions ``curr_cond_*``); changes so far and this epoch."""
+        cur = self.curriculum
+        assert cur is not None
+        g = cur.current()
+        m = {f"curr_{t}": float(np.mean(a)) for t, a in zip(GAIN_TERMS, (g.kp, g.kv, g.force_range), strict=True)}
+        for k, v in cur.log().items():
+            m[f"curr_{k}_upper" if k in GAIN_TERMS else f"curr_{k}"] = v
+        m.update(curr_records=float(records), curr_changed=float(changed))
+        m.update(curr_decays=float(cur.num_decays), curr_dialbacks=float(cur.num_dialbacks))
+        return m
+
     # ------------------------------------------------------------------ checkpoints
     def save(self) -> Path:
         """Checkpoint (kept with a checksum; the oldest beyond ``keep_checkpoints`` deleted): models,
-        optimiser, learning rate, annealer, counters, RNG states, the env's episodes and the last
-        observations. The env is set back to the saved state at once
+        optimiser, learning rate, annealer, curriculum, counters, RNG states, the env's episodes and
+        the last observations. The env is set back to the saved state at once
         (:meth:`EaDexEnv.load_state_dict`), so a run resumed from this checkpoint and this run
         continuing from it step the same (this clears solver warm starts once per checkpoint interval)."""
         env_state = self.env.state_dict()
@@ -280,6 +321,8 @@ class Trainer:
             "success_window": list(self._success_window),
             "length_window": list(self._length_window),
             "staggered": vec_state["staggered"],
+            "episode_rewards": vec_state["episode_rewards"],
+            "curriculum": None if self.curriculum is None else self.curriculum.state_dict(),
             "config": to_jsonable(self.cfg),
         }
         path = self.store.save(state)
@@ -297,12 +340,19 @@ class Trainer:
             self.annealer.load_state_dict(state["annealer"])
             torch.set_rng_state(state["torch_rng"])
             self.env.load_state_dict(state["env"])
-            self.vec.load_state_dict({"obs": state.get("obs"), "staggered": state["staggered"]})
+            vec = {k: state.get(k) for k in ("obs", "episode_rewards")}
+            self.vec.load_state_dict({**vec, "staggered": state["staggered"]})
             self._success_window = [float(x) for x in state["success_window"]]
             self._length_window = [float(x) for x in state["length_window"]]
+            if self.curriculum is not None:
+                if state.get("curriculum") is None:
+                    raise ValueError("the run has a curriculum, the checkpoint none")
+                self.curriculum.load_state_dict(state["curriculum"])
         except (KeyError, RuntimeError, TypeError, ValueError) as e:
             raise CheckpointError(f"checkpoint in {self.ckpt_dir} does not fit this run: {e!r}") from e
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
+        if self.curriculum is not None:  # the gains in force when the checkpoint was written
+            self.env.set_assist_gains(self.curriculum.current())
 
     # ------------------------------------------------------------------ hooks in rsl-rl's loop
     def _on_rollout_start(self) -> None:
@@ -315,7 +365,8 @@ class Trainer:
     def _on_rollout_end(self, rollout: RolloutStats) -> None:
         """The annealer's signals (eq. 7), defined every epoch: r_k = mean per-step contact reward
         of this epoch's rollout; l = mean length of the last num_envs whole episodes (0 while none
-        has finished: no episode has been stable yet), never the length of unfinished episodes."""
+        has finished: no episode has been stable yet), never the length of unfinished episodes.
+        The curriculum's: the rollout's progress records (none when no whole episode ended)."""
         self._length_window = (self._length_window + rollout.lengths)[-self.env.num_envs :]
         mean_len = float(np.mean(self._length_window)) if self._length_window else 0.0
         r_con = rollout.reward_means().get("con", 0.0)
@@ -323,6 +374,14 @@ class Trainer:
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)  # w^(e+1), for the next rollout
         self._success_window = (self._success_window + rollout.successes)[-200:]
         self._pending = (rollout, mean_len, bool(annealed))
+        cur = self.curriculum
+        if cur is not None:
+            before = len(cur.history)  # one entry per decay, dial-back or hard stop
+            rewards = {k: rollout.reset_rewards[k] for k in cur.reward_keys}
+            gains = cur.update(CurriculumSignals(self.iteration, rewards, rollout.reset_lengths))
+            self.env.set_assist_gains(gains)  # the gains of the next rollout
+            changed = len(cur.history) != before
+            self._curr_metrics = self._curriculum_metrics(len(rollout.reset_lengths), changed)
 
     def _on_iteration(self, it: int, losses: dict[str, float], _stats: dict[str, float]) -> None:
         if it != self.iteration:
@@ -358,7 +417,9 @@ class Trainer:
             **{f"reward_{k}": v for k, v in rollout.reward_means().items()},
             **{f"loss_{k}": v for k, v in losses.items()},
             "learning_rate": float(self.alg.learning_rate),
+            **self._curr_metrics,
         }
+        self._curr_metrics = {}
         self.iteration += 1
         append_metrics(self.run_dir, m)
         self._log(m)
@@ -415,6 +476,7 @@ class Trainer:
         finally:
             self._call = None
             self._pending = None
+            self._curr_metrics = {}
             self.vec.step_in_rollout = 0  # a learn() cut short by an error starts its next rollout afresh
             rsl_rl_compat.close_writer(self.runner)
         return call.out
@@ -459,6 +521,7 @@ __all__ = [
     "annealing_schedule",
     "calibrated_annealing",
     "config_from_json",
+    "curriculum_schedule",
     "default_annealing",
     "hparams",
     "load_run_config",

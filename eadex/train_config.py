@@ -1,7 +1,8 @@
 """A training run's configuration: :class:`TrainConfig` (hand, object, backend, budget, seed,
-logger) with the task (:class:`~eadex.task.TaskConfig`, its rewards), PPO (:class:`PPOConfig`) and
-annealing (:class:`~eadex.rewards.annealing.AnnealingConfig`) parts; the default annealing
-schedule for a budget; JSON round trip (``config.json`` of a run folder).
+logger) with the task (:class:`~eadex.task.TaskConfig`, its rewards), PPO (:class:`PPOConfig`),
+annealing (:class:`~eadex.rewards.annealing.AnnealingConfig`) and object-curriculum
+(:class:`~eadex.rewards.curriculum.CurriculumConfig`) parts; the default annealing and curriculum
+schedules for a budget; JSON round trip (``config.json`` of a run folder).
 
 Every field can be set from ``eadex train`` (:mod:`eadex.cli.config_args` derives the flags from
 these dataclasses and their ``Attributes:`` docs). :mod:`eadex.train` re-exports all of it.
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from eadex.cli import config_args
 from eadex.rewards.annealing import AnnealingConfig
 from eadex.rewards.config import RewardConfig
+from eadex.rewards.curriculum import CurriculumConfig
 from eadex.task import TaskConfig
 
 if TYPE_CHECKING:
@@ -172,6 +174,45 @@ def default_annealing(rewards: RewardConfig, iterations: int = 100) -> Annealing
     )
 
 
+#: DexMachina's example training budget (``examples/train_rl.sh``: ``--max_epochs 5000``), the
+#: budget its curriculum settings (:meth:`CurriculumConfig.train_rl_example`) were chosen for
+DEXMACHINA_EPOCHS = 5000
+
+
+def curriculum_schedule(iterations: int) -> CurriculumConfig:
+    """DexMachina's curriculum (:meth:`CurriculumConfig.train_rl_example`: ``uniform``/``slow``
+    decay, upper ratios (0.9, 0.9, 1), thresholds task 0.6 and con/imi/bc 0.01, ``skip_grad``,
+    dial-back below 80 steps) for a run of ``iterations`` PPO iterations.
+
+    * Epoch counts are scaled by ``iterations / 5000`` (:data:`DEXMACHINA_EPOCHS`), with floors so
+      a short run still averages over several records and waits past the noisy start: wait
+      100 → max(10, ·), window 30 records → max(5, ·), cooldown 40 → max(5, ·), dial-back spacing
+      500 → max(10, ·), fixed-schedule interval 500 → max(1, ·); the hard stop stays where the
+      example puts it, the last 1000 of 5000 epochs (80 % of the budget), so the policy trains
+      its last 20 % without assistance (evaluation always runs without it). E.g. 100 iterations →
+      wait 10, window 5, cooldown 5, zero gains from epoch 80; 5000 → the example's values.
+    * Initial gains are ``get_curriculum_cfg``'s defaults, kp 1000, kv 10, force range 50
+      (:data:`eadex.assist.FULL_KP` …, the "full" assistance), not the example's kp 80 / kv 5:
+      at kp 80 the ARCTIC mixer sags under its weight in EaDex's simulators (open-loop replay of
+      ``mixer_use_01`` with allegro on MuJoCo: task reward 0.40, below the 0.6 threshold, so the
+      gains could never start to decay; at kp 1000: 0.92).
+    """
+    f = max(1, int(iterations)) / DEXMACHINA_EPOCHS
+    ex = CurriculumConfig.train_rl_example(max_epochs=DEXMACHINA_EPOCHS)
+    return replace(
+        ex,
+        kp_init=1000.0,
+        kv_init=10.0,
+        force_range_init=50.0,
+        wait_epochs=max(10, round(100 * f)),
+        deque_len=max(5, round(30 * f)),
+        cooldown=max(5, round(40 * f)),
+        dialback_min_epochs=max(10, round(500 * f)),
+        interval=max(1, round(500 * f)),
+        zero_epoch=round(0.8 * max(1, int(iterations))),
+    )
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """One training run.
@@ -182,6 +223,10 @@ class TrainConfig:
         task: the task (actions, randomisation, rewards). ppo: PPO and network hyper-parameters.
         annealing: the demo annealing schedule (None: scaled to ``iterations`` and calibrated on
             the open-loop demo replay when the run starts, then recorded in config.json).
+        curriculum: DexMachina's object curriculum (a PD controller drives the object along the
+            demo; its gains decay as the rewards pass thresholds; :mod:`eadex.rewards.curriculum`);
+            None: off. ``eadex train --curriculum`` uses :func:`curriculum_schedule` for the budget.
+            It composes with annealing (``annealing.enabled``): either, both or neither.
         checkpoint_every: PPO iterations between checkpoints (a kill -9 loses at most that many).
         keep_checkpoints: how many of the newest checkpoints are kept.
         demo_path: a RetargetedDemo ``.npz`` (None: the built-in demo).
@@ -200,6 +245,7 @@ class TrainConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     annealing: AnnealingConfig | None = None
+    curriculum: CurriculumConfig | None = None
     checkpoint_every: int = 10
     keep_checkpoints: int = 3
     demo_path: str | None = None
@@ -222,6 +268,16 @@ class TrainConfig:
         """The annealing config, defaulting to :func:`default_annealing`."""
         return self.annealing or default_annealing(self.task.rewards, self.iterations)
 
+    def train_task(self) -> TaskConfig:
+        """The task the run trains on: ``task``, with the object assistance on (at full gains until
+        the curriculum sets its own) when the run has a curriculum."""
+        return replace(self.task, object_assist=True) if self.curriculum is not None else self.task
+
+    def eval_task(self) -> TaskConfig:
+        """The task runs are evaluated on: ``task`` with the object assistance off, whatever the
+        run trained with (the hands alone must move the object)."""
+        return replace(self.task, object_assist=False)
+
     def make_env(
         self,
         num_envs: int | None = None,
@@ -229,7 +285,8 @@ class TrainConfig:
         mode: Mode = "train",
         task: TaskConfig | None = None,
     ) -> EaDexEnv:
-        """This run's :class:`EaDexEnv` (its demo file, or the built-in demo); arguments override the run's."""
+        """This run's :class:`EaDexEnv` (its demo file, or the built-in demo) on :meth:`train_task`;
+        arguments override the run's."""
         from eadex.env import EaDexEnv
 
         demo = None
@@ -244,7 +301,7 @@ class TrainConfig:
             demo=demo,
             num_envs=self.num_envs if num_envs is None else num_envs,
             seed=self.seed if seed is None else seed,
-            config=task or self.task,
+            config=task or self.train_task(),
             mode=mode,
         )
 
@@ -286,6 +343,7 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
 
 
 __all__ = [
+    "DEXMACHINA_EPOCHS",
     "PAPER_SCALE_ITERATIONS",
     "Activation",
     "Logger",
@@ -294,6 +352,7 @@ __all__ = [
     "annealing_schedule",
     "calibrated_annealing",
     "config_from_json",
+    "curriculum_schedule",
     "default_annealing",
     "hparams",
     "load_run_config",

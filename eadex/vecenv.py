@@ -6,7 +6,14 @@ starts and ends. Over a rollout it sums the batch-mean reward terms and collects
 that finished in it — only *whole* ones: an env's first episode after a staggered start
 (:meth:`EaDexEnv.reset_staggered`) began mid-demo and is left out — and hands them to
 ``on_rollout_end`` after the rollout's last step (before the PPO update); ``on_rollout_start``
-runs before a rollout's first step. :class:`eadex.train.Trainer` runs the demo annealer there.
+runs before a rollout's first step. :class:`eadex.train.Trainer` runs the demo annealer and the
+object curriculum there.
+
+For the curriculum (DexMachina's ``reset_idx`` signals, ``dexmachina/envs/base_env.py`` L884–900)
+it also sums each env's *weighted* task, imi, con and bc rewards over its episode (DexMachina's
+``cumulative_*_rew`` hold the weighted terms) and, at every step where whole episodes finish,
+records one progress record: per key the mean over those episodes of sum / max episode length,
+and their mean length (:attr:`RolloutStats.reset_rewards`, :attr:`RolloutStats.reset_lengths`).
 """
 
 from __future__ import annotations
@@ -22,6 +29,9 @@ from tensordict import TensorDict
 
 from eadex.env import EaDexEnv
 
+#: reward terms summed per episode for the curriculum (DexMachina's reward keys)
+EPISODE_KEYS: tuple[str, ...] = ("task", "imi", "con", "bc")
+
 
 @dataclass
 class RolloutStats:
@@ -32,6 +42,9 @@ class RolloutStats:
         reward_sums: per reward term (and ``"total"``), the sum over the steps of the batch mean.
         lengths / successes / final_angles: length (control steps), success (0/1) and final
             articulation angle (rad) of each whole episode that finished in the rollout.
+        reset_rewards / reset_lengths: one entry per step at which whole episodes finished: per
+            key of :data:`EPISODE_KEYS`, the mean over them of their weighted reward sum divided
+            by the max episode length; their mean length (the curriculum's progress records).
     """
 
     steps: int = 0
@@ -39,6 +52,8 @@ class RolloutStats:
     lengths: list[float] = field(default_factory=list)
     successes: list[float] = field(default_factory=list)
     final_angles: list[float] = field(default_factory=list)
+    reset_rewards: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in EPISODE_KEYS})
+    reset_lengths: list[float] = field(default_factory=list)
 
     def reward_means(self) -> dict[str, float]:
         """Per term (and ``"total"``), the mean over the rollout's steps of the batch mean."""
@@ -84,6 +99,8 @@ class RslRlVecEnv(VecEnv):
         self.step_in_rollout = 0
         #: the current rollout so far
         self.rollout = RolloutStats()
+        #: (N, len(EPISODE_KEYS)): each env's weighted reward sums over its current episode
+        self.episode_rewards = np.zeros((env.num_envs, len(EPISODE_KEYS)))
         self.on_rollout_start: Callable[[], None] | None = None
         self.on_rollout_end: Callable[[RolloutStats], None] | None = None
 
@@ -94,10 +111,14 @@ class RslRlVecEnv(VecEnv):
 
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint needs besides the env's own state: the last observations (what the
-        runner acts on next) and the staggered-start mask."""
+        runner acts on next), the staggered-start mask and the episodes' reward sums."""
         if self.step_in_rollout:
             raise RuntimeError(f"state_dict in the middle of a rollout (step {self.step_in_rollout})")
-        return {"obs": self._obs.clone(), "staggered": self.staggered.copy()}
+        return {
+            "obs": self._obs.clone(),
+            "staggered": self.staggered.copy(),
+            "episode_rewards": self.episode_rewards.copy(),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` after the env's :meth:`EaDexEnv.load_state_dict`."""
@@ -108,6 +129,12 @@ class RslRlVecEnv(VecEnv):
                 raise ValueError(f"vec env state: obs has shape {tuple(obs.shape)}, expected {tuple(self._obs.shape)}")
             self._obs = obs.clone()
         self.staggered = np.asarray(state["staggered"], dtype=bool).copy()
+        sums = state.get("episode_rewards")  # absent in checkpoints written before the curriculum
+        if isinstance(sums, torch.Tensor):
+            sums = sums.numpy()
+        self.episode_rewards = np.zeros_like(self.episode_rewards) if sums is None else np.array(sums, dtype=np.float64)
+        if self.episode_rewards.shape != (self.num_envs, len(EPISODE_KEYS)):
+            raise ValueError(f"vec env state: episode_rewards has shape {self.episode_rewards.shape}")
         self.step_in_rollout = 0
         self.rollout = RolloutStats()
 
@@ -145,6 +172,9 @@ class RslRlVecEnv(VecEnv):
         for k, v in info["reward_terms"].items():
             r.reward_sums[k] = r.reward_sums.get(k, 0.0) + float(v.mean())
         r.reward_sums["total"] = r.reward_sums.get("total", 0.0) + float(rew.mean())
+        env, terms = self.env, info["reward_terms"]
+        w = env.cfg.rewards.weights(env.w_imi, env.w_bc)
+        self.episode_rewards += np.stack([w[k] * np.asarray(terms[k], dtype=np.float64) for k in EPISODE_KEYS], 1)
         fin = info["final"]
         if fin:
             ids = fin["env_ids"]
@@ -153,3 +183,10 @@ class RslRlVecEnv(VecEnv):
             r.lengths += fin["length"][whole].astype(float).tolist()
             r.successes += fin["success"][whole].astype(float).tolist()
             r.final_angles += fin["final_angle"][whole].astype(float).tolist()
+            if whole.any():  # one curriculum progress record (DexMachina's reset_idx)
+                done = ids[whole]
+                per_step = self.episode_rewards[done].mean(axis=0) / self.max_episode_length
+                for k, v in zip(EPISODE_KEYS, per_step, strict=True):
+                    r.reset_rewards[k].append(float(v))
+                r.reset_lengths.append(float(fin["length"][whole].mean()))
+            self.episode_rewards[ids] = 0.0

@@ -142,24 +142,30 @@ def test_grid_runs_resumes_and_records_failures(tmp_path: Path, ray_local: objec
         assert (out / png).stat().st_size > 1000
 
 
-def test_arctic_suite_scores_add_auc3(tmp_path: Path, shared: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The ARCTIC part in-process (no Ray) with a stand-in retargeter: ADD-AUC3 per run and a Table 1 table."""
+def _stand_in(frames: int) -> object:
+    """A fast stand-in for the retargeter: the real sequence's object trajectory (first ``frames``
+    frames), the hands held still (the real retargeting is tested in test_arctic_pipeline)."""
     from dataclasses import replace
 
     from eadex.task import hold_demo
 
-    def stand_in(seq: object, hand: str) -> object:  # the object trajectory of the real sequence, hands held
-        d = hold_demo(hand, frames=40, fps=30.0)
+    def build(seq: object, hand: str) -> object:
+        d = hold_demo(hand, frames=frames, fps=30.0)
         s = seq  # ProcessedSequence
         return replace(
             d,
-            object_pos=np.asarray(s.obj_trans[:40]),  # type: ignore[attr-defined]
-            object_quat=np.asarray(s.obj_quat[:40]),  # type: ignore[attr-defined]
-            object_angle=np.asarray(s.obj_arti[:40]),  # type: ignore[attr-defined]
+            object_pos=np.asarray(s.obj_trans[:frames]),  # type: ignore[attr-defined]
+            object_quat=np.asarray(s.obj_quat[:frames]),  # type: ignore[attr-defined]
+            object_angle=np.asarray(s.obj_arti[:frames]),  # type: ignore[attr-defined]
             meta={"source": "arctic"},
         )
 
-    monkeypatch.setattr(grid, "arctic_builder", lambda: (stand_in, ""))
+    return build
+
+
+def test_arctic_suite_scores_add_auc3(tmp_path: Path, shared: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The ARCTIC part in-process (no Ray) with a stand-in retargeter: ADD-AUC3 per run and a Table 1 table."""
+    monkeypatch.setattr(grid._grid_tasks, "arctic_builder", lambda: (_stand_in(40), ""))
     out = tmp_path / "g"
     args = grid.build_parser().parse_args(
         ["--hands", "allegro", "--objects", "box", "--seeds", "0", "--modes", "anneal", "--iterations", "1",
@@ -168,13 +174,65 @@ def test_arctic_suite_scores_add_auc3(tmp_path: Path, shared: Path, monkeypatch:
     )  # fmt: skip
     specs = grid.plan(args)
     arctic = [s for s in specs if s.suite == "arctic"]
-    assert [s.key for s in arctic] == ["arctic-mixer_use_01-allegro-mixer-s0-anneal"]
+    assert [s.key for s in arctic] == ["arctic-mixer_use_01-allegro-mixer-s0-anneal-curr"]  # under the curriculum
     r = grid.run_one(grid.asdict(arctic[0]), str(out))
     assert r["status"] == "ok", r.get("traceback")
-    assert 0.0 <= r["eval"]["add_auc3"] <= 1.0
+    assert 0.0 <= r["eval"]["add_auc3"] <= 1.0 and r["eval"]["object_assist"] is False
+    assert r["train"]["curriculum"]["kp_first"] == 1000.0
     md = grid.summarize(out, specs, [], args).read_text()
     assert "ADD-AUC3" in md and "arctic_add_auc.png" in md
     assert "allegro-box-s0-anneal` has no result yet" in md
+
+
+def test_table1_protocol_runs_end_to_end(
+    tmp_path: Path, shared: Path, ray_local: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``grid.py --arctic --arctic-only --quick``: the Ability hand on a real ARCTIC sequence and object
+    (stand-in retargeting), curriculum only vs curriculum + annealing at the same seed and budget,
+    evaluated without the object controllers; the table puts them next to the published numbers."""
+    from eadex import hands
+    from eadex.train import load_run_config
+
+    if "ability" not in hands.names():
+        pytest.skip("the Ability hand is not built in")
+    monkeypatch.setattr(grid._grid_tasks, "arctic_builder", lambda: (_stand_in(100), ""))
+    out = tmp_path / "t1"
+    argv = ["--arctic", "--arctic-only", "--quick", "--arctic-sequences", "mixer_use_01", "--workers", "2"]
+    assert grid.main([*argv, "--out", str(out)]) == 0  # the demo is built (and cached) by the driver
+    res = {r["spec"]["mode"]: r for r in map(json.loads, map(Path.read_text, (out / "results").glob("*.json")))}
+    assert sorted(res) == ["anneal", "fixed"]
+    for mode, r in res.items():
+        assert r["status"] == "ok", r.get("traceback")
+        s = r["spec"]
+        assert (s["hand"], s["curriculum"], s["clip"], s["iterations"], s["num_envs"]) == (
+            "ability",
+            True,
+            "40-100",
+            20,
+            8,
+        )
+        assert r["budget"]["env_steps"] == 20 * 8 * 32 and r["eval"]["object_assist"] is False
+        assert len(r["eval"]["add_auc3_episodes"]) == 4 and 0.0 <= r["eval"]["add_auc3"] <= 1.0
+        cfg = load_run_config(out / "runs" / r["key"])
+        assert cfg.curriculum is not None and cfg.task.free_carry and cfg.annealing.enabled == (mode == "anneal")
+        kp = [
+            m["curr_kp"] for m in map(json.loads, (out / "runs" / r["key"] / "metrics.jsonl").read_text().splitlines())
+        ]
+        assert kp[0] == 1000.0 and kp[-1] == 0.0  # full gains, off past the hard stop (epoch 16 of 20)
+    assert res["anneal"]["train"]["anneal_events"] > 0 and res["fixed"]["train"]["anneal_events"] == 0
+    table = _csv_rows(out / "grid_arctic_table.csv")
+    assert len(table) == 1 and table[0]["sequence"] == "mixer_use_01@40-100"
+    assert _num(table[0]["published_dexmachina"]) == 28.1 and _num(table[0]["published_paper"]) == 35.14
+    for mode in ("anneal", "fixed"):
+        assert _num(table[0][f"{mode}_seed_mean"]) == pytest.approx(res[mode]["eval"]["add_auc3"])
+        assert _num(table[0][f"{mode}_lo"]) <= _num(table[0][f"{mode}_seed_mean"]) <= _num(table[0][f"{mode}_hi"])
+    d = res["anneal"]["eval"]["add_auc3"] - res["fixed"]["eval"]["add_auc3"]
+    assert _num(table[0]["mean_diff"]) == pytest.approx(d)
+    md = (out / "summary.md").read_text()
+    assert "curriculum only (DexMachina's setting)" in md and "curriculum + annealing (the paper's)" in md
+    assert "28.1 ± 7.4" in md and "35.1 ± 4.0" in md and "5,120 env steps" in md and "other budget" in md
+    assert "object controllers off" in md and (out / "arctic_add_auc.png").stat().st_size > 1000
+    assert (out / "arctic_curriculum.png").is_file()
 
 
 # ---------------------------------------------------------------------------- baselines and statistics

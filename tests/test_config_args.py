@@ -169,6 +169,10 @@ _SPECIAL = {
     "annealing.gamma": ("0.5", 0.5),
     "annealing.w_imi_min": ("0.01", 0.01),
     "annealing.w_bc_min": ("0.01", 0.01),
+    "curriculum.schedule": ("uniform", "uniform"),
+    "curriculum.fixed_mode": ("uniform", "uniform"),
+    "curriculum.uniform_mode": ("slow", "slow"),
+    "curriculum.gain_mode": ("kp", "kp"),
 }
 
 
@@ -193,6 +197,9 @@ def _other(path: str, tp: Any, default: Any) -> tuple[list[str], Any]:
         return ["7", "5"], (7, 5)
     if inner is str:
         return ["other"], "other"
+    if getattr(inner, "__origin__", None) is dict:  # KEY=VALUE pairs
+        value = {"task": 0.7} if path.endswith("rew_thresholds") else {"kp": 0.7, "kv": 0.6, "fr": 0.5}
+        return [f"{k}={v}" for k, v in value.items()], value
     raise AssertionError(f"no test value for {path}: {tp}")
 
 
@@ -211,7 +218,8 @@ def test_every_field_of_the_run_config_is_a_flag() -> None:
         argv += [ca.flag_name(path, RENAME), *values]
         want[path] = parsed
     over = ca.overrides(p.parse_args(argv))
-    assert set(ca.flatten(over)) == set(want)
+    dicts = {k: v for k, v in want.items() if isinstance(v, dict)}  # flatten() goes into a dict's keys
+    assert set(ca.flatten(over)) == (set(want) - set(dicts)) | {f"{k}.{x}" for k, v in dicts.items() for x in v}
     cfg = ca.build(TrainConfig, over, "config")
     for path, value in want.items():
         got: Any = cfg

@@ -155,3 +155,36 @@ def test_env_assist_moves_lid_along_demo_and_off_is_unchanged() -> None:
         np.testing.assert_array_equal(x[1], y[1], err_msg=f"step {k}: zero-gain env differs from no assistance")
     on.close()
     off.close()
+
+
+def test_free_carry_lets_the_object_leave_the_footprint_in_the_air() -> None:
+    """A demo that lifts the box by 10 cm and carries it 25 cm sideways (as ARCTIC sequences do),
+    followed under full assistance: the episode ends once the box leaves the platform's footprint
+    unless ``free_carry``, with which only falling below the platform top ends it."""
+    require_backend("mujoco")
+    from dataclasses import replace
+
+    from eadex.env import EaDexEnv
+    from eadex.task import TaskConfig, hold_demo
+
+    d = hold_demo("inspire", frames=40)
+    s = np.clip(np.linspace(-0.5, 1.5, d.num_frames), 0.0, 1.0)[:, None]
+    carry = replace(d, object_pos=d.object_pos + s * np.array([0.25, 0.0, 0.10]))
+
+    def steps(free: bool) -> tuple[int, bool, int]:
+        cfg = TaskConfig(object_assist=True, free_carry=free, object_xy_range=0.0, object_yaw_range=0.0)
+        env = EaDexEnv("mujoco", "inspire", "box", demo=carry, num_envs=1, seed=0, config=cfg, autoreset=False)
+        env.reset()
+        a = np.zeros((1, env.action_dim))
+        n, term, trunc = 0, [False], [False]
+        while not (term[0] or trunc[0]):
+            _, _, term, trunc, _ = env.step(a)
+            n += 1
+        out = n, bool(term[0]), env.max_episode_steps
+        env.close()
+        return out
+
+    n_free, term_free, horizon = steps(True)
+    n_box, term_box, _ = steps(False)
+    assert term_box and n_box < horizon // 2 + 10  # carried off the footprint: terminated
+    assert not term_free and n_free == horizon  # the whole demo, carried in the air

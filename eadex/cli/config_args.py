@@ -12,7 +12,8 @@
 
 Values on the command line: numbers as usual; booleans ``true``/``false`` (also ``1/0``,
 ``yes/no``, ``on/off``; a bare boolean flag means true); ``none`` for an optional field;
-tuples as several values (``--ppo.hidden-dims 64 64``).
+tuples as several values (``--ppo.hidden-dims 64 64``); ``dict[str, X]`` fields as ``KEY=VALUE``
+pairs (``--curriculum.rew-thresholds task=0.6 con=0.01``; laid on the dict they change, key by key).
 """
 
 from __future__ import annotations
@@ -82,6 +83,8 @@ def _describe(tp: Any) -> str:
         args = get_args(tp)
         each = _PLURALS.get(args[0], "values")
         text = f"a list of {each}" if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} values"
+    elif get_origin(tp) is dict:
+        text = f"an object of {_PLURALS.get(get_args(tp)[1], 'values')} by name"
     elif isinstance(tp, type) and is_dataclass(tp):
         text = f"an object with {tp.__name__}'s fields"
     else:
@@ -126,6 +129,10 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
         if not isinstance(value, str):
             raise bad()
         return value
+    if get_origin(tp) is dict:
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise bad()
+        return {k: coerce(v, get_args(tp)[1], f"{where}.{k}") for k, v in value.items()}
     if get_origin(tp) is tuple:
         if not isinstance(value, list | tuple):
             raise bad()
@@ -256,7 +263,29 @@ def _scalar_converter(tp: Any) -> Callable[[str], Any]:
     return convert
 
 
+class _PairsAction(argparse.Action):
+    """``KEY=VALUE ...`` -> a dict (a ``dict[str, X]`` field)."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option_string: Any = None) -> None:
+        setattr(namespace, self.dest, dict(values))
+
+
+def _pair_converter(tp: Any) -> Callable[[str], tuple[str, Any]]:
+    value = _scalar_converter(tp)
+
+    def convert(s: str) -> tuple[str, Any]:
+        key, eq, v = s.partition("=")
+        if not eq or not key.strip():
+            raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {s!r}")
+        return key.strip(), value(v)
+
+    convert.__name__ = f"KEY={_describe(tp)}"
+    return convert
+
+
 def _fmt_default(v: Any) -> str:
+    if isinstance(v, dict):
+        return " ".join(f"{k}={_fmt_default(x)}" for k, x in v.items()) or "{}"
     if isinstance(v, bool):
         return "true" if v else "false"
     if v is None:
@@ -328,6 +357,8 @@ def _add_field(
         variadic = len(args) == 2 and args[1] is Ellipsis
         kw["nargs"] = "+" if variadic else len(args)
         kw["type"] = _scalar_converter(args[0])
+    elif get_origin(inner) is dict:
+        kw.update(nargs="+", type=_pair_converter(get_args(inner)[1]), action=_PairsAction, metavar="KEY=VALUE")
     else:
         kw["type"] = _scalar_converter(tp)
         if inner is bool:

@@ -47,14 +47,21 @@ def _existing_or(names: Any, what: str) -> Any:
 
 def _field_opts() -> dict[str, Any]:
     """Per-field flag options of ``eadex train``: registry choices, the legacy flag names, and the
-    annealing defaults as a run resolves them."""
+    annealing and curriculum defaults as a run resolves them."""
     from eadex import backends, hands, objects
     from eadex.cli.config_args import FieldOpts
-    from eadex.train import annealing_schedule
+    from eadex.train import annealing_schedule, curriculum_schedule, to_jsonable
 
     window, e_wait, cooldown = annealing_schedule(CLI_ITERATIONS)
     scaled = f"scaled to --iterations (%s for {CLI_ITERATIONS})"
+    curr = to_jsonable(curriculum_schedule(CLI_ITERATIONS))
+    curr_scaled = ("wait_epochs", "deque_len", "cooldown", "dialback_min_epochs", "interval", "zero_epoch")
+    curr_opts = {f"curriculum.{k}": FieldOpts(default=scaled % curr[k]) for k in curr_scaled}
+    curr_opts.update(
+        {f"curriculum.{k}": FieldOpts(default=f"{v} (--curriculum)") for k, v in curr.items() if k not in curr_scaled}
+    )
     return {
+        **curr_opts,
         "hand": FieldOpts(
             type=_existing_or(hands.names, "a hand folder"),
             metavar="HAND",
@@ -131,7 +138,7 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"--config {p}: expected a JSON object of config fields, got {type(data).__name__}")
     checked, ann = _split_annealing(dict(data))
-    build(TrainConfig, checked, f"{p}: config")
+    build(TrainConfig, _resolve_curriculum(checked, False), f"{p}: config")
     if ann:
         _check_annealing(ann, f"{p}: config.annealing")
     return data
@@ -149,6 +156,24 @@ def _split_annealing(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, An
         data = {k: v for k, v in data.items() if k != "annealing"}
         return data, ann
     return data, None
+
+
+def _resolve_curriculum(data: dict[str, Any], enable: bool) -> dict[str, Any]:
+    """``data`` with its curriculum section resolved: a partial one (``--curriculum.*`` flags, a
+    JSON subset) or ``enable`` (``--curriculum``) is laid on :func:`curriculum_schedule` for the
+    run's iterations; a complete one (a saved run's) or none stays."""
+    from dataclasses import fields
+
+    from eadex.cli.config_args import merge
+    from eadex.rewards.curriculum import CurriculumConfig
+    from eadex.train import curriculum_schedule, to_jsonable
+
+    cur = data.get("curriculum")
+    complete = isinstance(cur, dict) and set(cur) == {f.name for f in fields(CurriculumConfig)}
+    if complete or not (enable or isinstance(cur, dict)):
+        return data
+    base = to_jsonable(curriculum_schedule(int(data.get("iterations", CLI_ITERATIONS))))
+    return {**data, "curriculum": merge(base, cur if isinstance(cur, dict) else {})}
 
 
 def _check_annealing(over: dict[str, Any], where: str) -> None:
@@ -170,7 +195,7 @@ def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any
     if args.config:
         data = merge(data, read_config_file(args.config))
     data = merge(data, overrides(args))
-    data, ann = _split_annealing(data)
+    data, ann = _split_annealing(_resolve_curriculum(data, args.curriculum))
     if args.no_anneal:
         ann = {**(ann or {}), "enabled": False}
     if ann:
@@ -185,6 +210,7 @@ def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
     over = flatten(overrides(args))
     bad = [flag_name(k, RENAME) for k in over if k not in RESUMABLE]
     bad += ["--config"] * bool(args.config) + ["--no-anneal"] * bool(args.no_anneal)
+    bad += ["--curriculum"] * bool(args.curriculum)
     if bad:
         raise ValueError(
             f"--resume continues {run_dir} with its own config: {', '.join(bad)} would change it "
@@ -227,8 +253,17 @@ def _train(args: argparse.Namespace) -> int:
             f"[{int(m['epoch']) + 1:4d}/{cfg.iterations}] steps {int(m['env_steps']):8d}  {m['fps']:6.0f} st/s  "
             f"r {m['reward_total']:6.3f}  task {m['reward_task']:.3f} con {m['reward_con']:.3f}  "
             f"angle {_fmt(math.degrees(m['final_angle']) if not math.isnan(m['final_angle']) else math.nan)}°  "
-            f"succ {_fmt(m['success_rate'])}  w_imi {m['w_imi']:.3f} w_bc {m['w_bc']:.3f}",
+            f"succ {_fmt(m['success_rate'])}  w_imi {m['w_imi']:.3f} w_bc {m['w_bc']:.3f}"
+            + (f"  object kp {m['curr_kp']:.1f}" if "curr_kp" in m else ""),
             flush=True,
+        )
+
+    if cfg.curriculum is not None:
+        c = cfg.curriculum
+        print(
+            f"object curriculum: kp {c.kp_init:g} kv {c.kv_init:g} force range {c.force_range_init:g}, {c.schedule} "
+            f"decay after epoch {c.wait_epochs} (window {c.deque_len}, cooldown {c.cooldown}), zero after epoch "
+            f"{c.zero_epoch}; evaluation without it"
         )
 
     if trainer.replay is not None:
@@ -284,7 +319,8 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def plot_run(run_dir: Path, out: Path | None = None) -> Path:
-    """PNG of reward terms, success and annealing weights over epochs (from metrics.jsonl)."""
+    """PNG of reward terms, success and annealing weights (and the curriculum's object-controller
+    gain) over epochs (from metrics.jsonl)."""
     import matplotlib
 
     from eadex.runlog import read_metrics
@@ -317,6 +353,12 @@ def plot_run(run_dir: Path, out: Path | None = None) -> Path:
     ax[2].plot(ep, col("w_bc"), label="w_bc")
     ax[2].set_title("demonstration weights (annealing)")
     ax[2].legend()
+    if "curr_kp" in rows[0]:  # the object curriculum's mean controller gain
+        kp = ax[2].twinx()
+        kp.plot(ep, col("curr_kp"), color="k", ls="--", label="object kp (curriculum)")
+        kp.set_ylabel("object controller kp (N/m)")
+        kp.legend(loc="lower left")
+        ax[2].set_title("demonstration weights (annealing) and object-controller gain (curriculum)")
     for a in ax:
         a.set_xlabel("epoch")
     fig.tight_layout()
@@ -339,8 +381,10 @@ def register(sub: Any) -> None:
         help="train a policy with PPO (rsl-rl's OnPolicyRunner) + demonstration annealing",
         usage="eadex train [-h] [--config FILE | --resume RUN] [--run-dir DIR] [--FIELD VALUE ...]",
         description="Train a policy. Every field of the run's config is a flag (--ppo.*, --task.*, "
-        "--task.rewards.*, --anneal.*); --config FILE starts from a saved config.json (or a JSON subset), "
-        "flags override it. Booleans take true/false, optional fields none, tuples several values.",
+        "--task.rewards.*, --anneal.*, --curriculum.*); --config FILE starts from a saved config.json (or a JSON "
+        "subset), flags override it. Booleans take true/false, optional fields none, tuples several values, "
+        "dicts KEY=VALUE pairs. Annealing (on unless --no-anneal) and the object curriculum (--curriculum) "
+        "compose: either, both or neither.",
     )
     p.__class__ = _TrainParser  # config flags on first use (see _TrainParser)
     g = p.add_argument_group("run folder and evaluation")
@@ -352,6 +396,12 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--no-anneal", action="store_true", help="fixed demonstration weights (ablation; = --anneal.enabled false)"
+    )
+    g.add_argument(
+        "--curriculum",
+        action="store_true",
+        help="DexMachina's object curriculum (virtual object controllers whose gains decay as the rewards pass "
+        "thresholds), its schedule scaled to --iterations; --curriculum.* flags change it (and imply it)",
     )
     g.add_argument("--resume", default=None, metavar="RUN", help="continue a run from its last checkpoint")
     g.add_argument("--overwrite", action="store_true", help="replace an existing run in --run-dir")
