@@ -434,6 +434,8 @@ class Trainer:
         at_end = call is not None and call.save_at_end and self.iteration >= call.target
         if self.iteration % self.cfg.checkpoint_every == 0 or at_end or out_of_time:
             self.save()
+        if self.cfg.video_every and (self.iteration % self.cfg.video_every == 0 or at_end):
+            self.record_clip()
         if call is not None and out_of_time and self.iteration < call.target:
             call.stop = True
 
@@ -504,6 +506,33 @@ class Trainer:
                 return actor(TensorDict({"policy": obs}, batch_size=[obs.shape[0]]))
 
         return act
+
+    def record_clip(self) -> Path:
+        """Film one deterministic evaluation episode of the current policy (seed = the run's, no
+        object assistance) into ``videos/iter_NNNNNN.mp4`` (H.264) and the log writer."""
+        from eadex.render import render_episode
+        from eadex.video import add_tensorboard_video
+
+        actor = self.alg.get_policy()
+        path = self.run_dir / "videos" / f"iter_{self.iteration:06d}.mp4"
+        try:
+            clip = render_episode(
+                self.cfg.hand,
+                self.cfg.object,
+                backend=self.cfg.backend,
+                demo=self.cfg.demo_path,
+                task=self.cfg.eval_task(),
+                policy=self.policy(),
+                seed=self.cfg.seed,
+                path=path,
+                title=f"{self.cfg.hand} x {self.cfg.object}, iteration {self.iteration}",
+            )
+        finally:
+            actor.train()  # policy() switched it to eval mode (observation normaliser frozen)
+        w = rsl_rl_compat.writer(self.runner)
+        if w is not None:
+            add_tensorboard_video(w, "EaDex/eval_episode", clip.frames, step=self.iteration, fps=clip.fps)
+        return path
 
     def close(self) -> None:
         """Release the env and the log writer."""

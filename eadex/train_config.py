@@ -239,6 +239,10 @@ class TrainConfig:
         logger: rsl-rl's log writer: ``"tensorboard"``, ``"wandb"`` or ``"neptune"`` (the last
             two need their package).
         logger_project: the W&B / Neptune project.
+        video_every: PPO iterations between evaluation clips (0: none): one deterministic episode
+            without object assistance, written as H.264 to ``videos/iter_NNNNNN.mp4`` in the run
+            folder and logged to the log writer (``EaDex/eval_episode``); also after the last
+            iteration. ``eadex train --video`` sets it to a fifth of the iterations.
     """
 
     hand: str = "allegro"
@@ -257,6 +261,7 @@ class TrainConfig:
     time_limit_s: float | None = None
     logger: Logger = "tensorboard"
     logger_project: str = "eadex"
+    video_every: int = 0
 
     def __post_init__(self) -> None:
         c = "TrainConfig"
@@ -264,6 +269,8 @@ class TrainConfig:
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 1, ">= 1")
         _check(c, "seed", self.seed, isinstance(self.seed, int) and not isinstance(self.seed, bool), "an integer")
+        v = self.video_every
+        _check(c, "video_every", v, isinstance(v, int) and not isinstance(v, bool) and v >= 0, ">= 0")
         t = self.time_limit_s
         _check(c, "time_limit_s", t, t is None or (isinstance(t, int | float) and t > 0), "None or a number > 0")
         names = Logger.__args__  # type: ignore[attr-defined]

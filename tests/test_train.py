@@ -186,3 +186,23 @@ def test_missing_logger_package_is_a_clear_error_before_any_file(tmp_path: Path)
     with pytest.raises(ModuleNotFoundError, match="logger 'wandb' needs the Python package 'wandb'"):
         Trainer(replace(_cfg(tmp_path), logger="wandb"), tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_train_video_writes_h264_clips_into_the_run_and_tensorboard(tmp_path: Path) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from eadex.video import probe
+
+    cfg = replace(_cfg(tmp_path), video_every=1)
+    run = tmp_path / "run"
+    tr = Trainer(cfg, run)
+    tr.train()
+    tr.close()
+    clips = sorted((run / "videos").glob("iter_*.mp4"))
+    assert [c.name for c in clips] == ["iter_000001.mp4", "iter_000002.mp4"]
+    info = probe(clips[-1])
+    assert info.codec == "h264" and info.frames > 5
+    acc = EventAccumulator(str(run), size_guidance={"images": 0})
+    acc.Reload()
+    assert "EaDex/eval_episode" in acc.Tags()["images"]
+    assert [e.step for e in acc.Images("EaDex/eval_episode")] == [1, 2]

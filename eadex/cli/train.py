@@ -25,7 +25,15 @@ def _line(label: str, res: dict[str, Any]) -> str:
 
 
 #: run-level fields a resumed run may change (the rest would make it a different run)
-RESUMABLE = ("iterations", "time_limit_s", "checkpoint_every", "keep_checkpoints", "logger", "logger_project")
+RESUMABLE = (
+    "iterations",
+    "time_limit_s",
+    "checkpoint_every",
+    "keep_checkpoints",
+    "logger",
+    "logger_project",
+    "video_every",
+)
 #: flag names of config sections that differ from their field name
 RENAME = {"annealing": "anneal"}
 #: ``eadex train``'s own default budget (TrainConfig's is 100)
@@ -198,6 +206,8 @@ def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any
     data, ann = _split_annealing(_resolve_curriculum(data, args.curriculum))
     if args.no_anneal:
         ann = {**(ann or {}), "enabled": False}
+    if args.video and not data.get("video_every"):
+        data["video_every"] = max(1, int(data.get("iterations", CLI_ITERATIONS)) // 5)
     if ann:
         _check_annealing(ann, "config.annealing")
     return build(TrainConfig, data, "config"), ann
@@ -210,7 +220,7 @@ def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
     over = flatten(overrides(args))
     bad = [flag_name(k, RENAME) for k in over if k not in RESUMABLE]
     bad += ["--config"] * bool(args.config) + ["--no-anneal"] * bool(args.no_anneal)
-    bad += ["--curriculum"] * bool(args.curriculum)
+    bad += ["--curriculum"] * bool(args.curriculum) + ["--video"] * bool(args.video)
     if bad:
         raise ValueError(
             f"--resume continues {run_dir} with its own config: {', '.join(bad)} would change it "
@@ -402,6 +412,12 @@ def register(sub: Any) -> None:
         action="store_true",
         help="DexMachina's object curriculum (virtual object controllers whose gains decay as the rewards pass "
         "thresholds), its schedule scaled to --iterations; --curriculum.* flags change it (and imply it)",
+    )
+    g.add_argument(
+        "--video",
+        action="store_true",
+        help="H.264 evaluation clips every fifth of the iterations (and at the end) into RUN/videos and "
+        "TensorBoard (same as --video-every N)",
     )
     g.add_argument("--resume", default=None, metavar="RUN", help="continue a run from its last checkpoint")
     g.add_argument("--overwrite", action="store_true", help="replace an existing run in --run-dir")
