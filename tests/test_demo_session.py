@@ -61,6 +61,7 @@ def test_record_session_end_to_end(tmp_path: Path, shared: Path, model: Path) ->
             det,
             name="rock_take",
             on_frame=overlays.append,
+            lift_method="rays",  # a photo on a flat depth plane: only the wrist pixel's depth is the hand's
         )
     seq = read_raw(tmp_path, "rock_take")
     assert seq.num_frames == 12 and len(overlays) == 12
