@@ -48,12 +48,12 @@ class PPOConfig:
         clip_param: PPO ratio clip. gamma / lam: discount and GAE lambda.
         value_loss_coef / entropy_coef: weights of the value loss and the entropy bonus.
         learning_rate: Adam's (initial) step size. max_grad_norm: gradient clip.
-        schedule: ``"fixed"`` (the default) or ``"adaptive"`` (learning rate follows the KL to
-            ``desired_kl``). Not adaptive by default: rsl-rl's KL is summed over the action's 44
-            dimensions and the policy starts narrow (``init_std`` 0.15), so a mean change of 0.01
-            per dimension is already a KL of ~0.1; with ``desired_kl`` 0.01 the adaptive rule cut
-            the rate to its 1e-5 floor within the first ~20 iterations of every run of
-            ``results/learning`` (v1), and the policies hardly moved from the replay.
+        schedule: ``"adaptive"`` (the default: the rate follows the KL to ``desired_kl``) or
+            ``"fixed"``. Measured: rsl-rl's KL is summed over the 44 action dimensions and the
+            policy starts narrow (``init_std`` 0.15), so the adaptive rule settles at rsl-rl's 1e-5
+            floor within ~20 iterations — and with it allegro × box went from 6% (replay) to 79–96%
+            in 300 iterations (``results/learning``); a fixed 3e-4 made the same runs collapse
+            (0–40%, ``results/learning_v2``).
         desired_kl: target KL divergence of the adaptive schedule.
         hidden_dims: hidden layer sizes of actor and critic. activation: their activation.
         init_std: initial std of the Gaussian policy.
@@ -71,7 +71,7 @@ class PPOConfig:
     entropy_coef: float = 0.0
     learning_rate: float = 3e-4
     max_grad_norm: float = 1.0
-    schedule: Literal["adaptive", "fixed"] = "fixed"
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
     desired_kl: float = 0.01
     hidden_dims: tuple[int, ...] = (256, 256, 128)
     activation: Activation = "elu"
