@@ -52,8 +52,10 @@ class PPOConfig:
             ``"fixed"``. Measured: rsl-rl's KL is summed over the 44 action dimensions and the
             policy starts narrow (``init_std`` 0.15), so the adaptive rule settles at rsl-rl's 1e-5
             floor within ~20 iterations — and with it allegro × box went from 6% (replay) to 79–96%
-            in 300 iterations (``results/learning``); a fixed 3e-4 made the same runs collapse
-            (0–40%, ``results/learning_v2``).
+            in 300 iterations while inspire × mixer stayed at 0% (``results/learning``); with a
+            fixed 3e-4 allegro × box fell to 0–40% and inspire × mixer rose to 0–56%
+            (``results/learning_v2``): neither is better on every task at this budget, and the
+            adaptive rule (rsl-rl's default) stays the default.
         desired_kl: target KL divergence of the adaptive schedule.
         hidden_dims: hidden layer sizes of actor and critic. activation: their activation.
         init_std: initial std of the Gaussian policy.
