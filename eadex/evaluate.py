@@ -29,7 +29,7 @@ from eadex.env import EaDexEnv, Mode
 from eadex.metrics import add_auc, sample_part_points
 from eadex.rollout import EpisodeResult, StepHook, rollout, summarize
 from eadex.stats import success_summary
-from eadex.train import TrainConfig, load_run_config
+from eadex.train_config import TrainConfig, load_run_config
 from eadex.vecenv import RslRlVecEnv
 
 #: an object trajectory: bottom-part position (L, 3) m, wxyz (L, 4), articulation angle (L,) rad

@@ -289,7 +289,7 @@ def demo_source(spec: str, obj: str | None = None, human: str | None = None) -> 
 
 def run_source(run_dir: str | Path, seed: int = 12345) -> Source:
     """A policy-rollout :class:`Source` from a run folder (``config.json`` + its newest valid checkpoint)."""
-    from eadex.train import load_run_config
+    from eadex.train_config import load_run_config
 
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
