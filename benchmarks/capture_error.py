@@ -257,9 +257,11 @@ def main(argv: list[str] | None = None) -> int:
         "end of a take); errors are scored only on `frames in view`. `handedness swaps`: detections carrying "
         "the other hand's label; `wrong hand kept`: frames where such a detection won its label and the other "
         "hand's keypoints were fitted. `landmarks visible`: share of landmarks not occluded (self-occlusion "
-        "included). A large part of the wrist error is in `floor` already: the pipeline lifts the wrist with "
-        "the depth seen at its pixel, i.e. on the skin of the wrist/forearm (2.5–6 cm in front of the joint "
-        "centre when the forearm points towards the camera), not at the joint. `default skeleton` rows "
+        "included). The pipeline lifts with `surface` lifting (`eadex/demo/lift.py`: every landmark's depth "
+        "plus the hand model's radius there votes for the wrist depth; the earlier `rays` lifting read the "
+        "depth at the wrist pixel, i.e. the skin of the wrist/forearm, and had a ~29 mm `floor`). Where most "
+        "landmarks are occluded (ARCTIC takes, the object in front) their votes pull the hand towards the "
+        "camera and the `floor` stays high. `default skeleton` rows "
         "(ARCTIC): the pipeline without a per-subject hand; its fingers are ~3 cm longer than ARCTIC's MANO "
         "chains, so the fit bends them (floor joint error 35–40°).\n",
         "\n## Capture parameters (fixed from published figures or stated assumptions)\n\n",
