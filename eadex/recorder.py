@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from eadex.render import (
-    MANO_PARENTS,
+from eadex.demo.constants import MANO_PARENTS
+from eadex.drawing import (
     Camera,
     FrameRenderer,
     SceneColors,
     Source,
-    _label,
     colorize,
+    draw_labels,
     hide_hands,
 )
 from eadex.rollout import StepView
@@ -129,15 +129,17 @@ class EpisodeRecorder:
                 data = self.env.sim.mj_data(i)
             s, c = self._overlays(i)
             if self._fr_h is not None:
-                robot = _label(self._fr.render(data), ["retargeted robot hands"], start=2)
-                img = np.hstack([robot, _label(self._fr_h.render(data, s, c), ["human hands + reference keypoints"])])
+                robot = draw_labels(self._fr.render(data), ["retargeted robot hands"], start=2)
+                img = np.hstack(
+                    [robot, draw_labels(self._fr_h.render(data, s, c), ["human hands + reference keypoints"])]
+                )
             else:
                 img = self._fr.render(data, s, c)
             self.angle[i] = float(ang[i])
             if self.labels:
                 t = step * self.env.spec.control_dt
                 head = f"{self.title} [{self.env.mode}]" + (f" env {i}" if len(self.ids) > 1 else "")
-                img = _label(img, [head, f"t {t:5.2f} s  lid {math.degrees(self.angle[i]):5.1f} deg"])
+                img = draw_labels(img, [head, f"t {t:5.2f} s  lid {math.degrees(self.angle[i]):5.1f} deg"])
             self.frames[i].append(img)
 
     def __call__(self, s: StepView) -> bool:
