@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from gl_helpers import gl_unavailable
 
 from eadex.paths import shared_dir
 
@@ -16,6 +17,14 @@ def shared() -> Path:
     if d is None:
         pytest.skip("EADEX_SHARED not set: real test data unavailable")
     return d
+
+
+@pytest.fixture(scope="session")
+def gl_ok() -> None:
+    """Skips the test when no subprocess can render offscreen with MuJoCo (probed once)."""
+    why = gl_unavailable()
+    if why is not None:
+        pytest.skip(why)
 
 
 #: Contract tests that a backend runs as a reduced variant elsewhere (CPU time): (test file, test,

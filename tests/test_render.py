@@ -2,41 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from gl_helpers import gl_env
 
 cv2 = pytest.importorskip("cv2")
-
-_PROBE = """
-import os
-os.environ.setdefault("MUJOCO_GL", "egl")
-import mujoco
-m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>")
-r = mujoco.Renderer(m, 32, 32)
-d = mujoco.MjData(m)
-mujoco.mj_forward(m, d)
-r.update_scene(d)
-r.render()
-"""
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    return env
-
-
-@pytest.fixture(scope="module")
-def gl_ok() -> None:
-    p = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=60, env=_env())
-    if p.returncode != 0:
-        tail = (p.stderr.strip().splitlines() or ["?"])[-1]
-        pytest.skip(f"no OpenGL backend for MuJoCo offscreen rendering (MUJOCO_GL={_env()['MUJOCO_GL']}): {tail}")
 
 
 def _colour_fractions(rgb: np.ndarray) -> dict[str, float]:
@@ -102,7 +76,7 @@ def test_render_hold_replay_to_mp4(tmp_path: Path, gl_ok: None) -> None:
         "--height",
         "240",
     ]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=gl_env())
     assert p.returncode == 0, p.stderr[-2000:]
     from eadex.video import probe, read_mp4
 
@@ -125,7 +99,7 @@ def test_side_by_side_shows_robot_left_and_hides_it_right(tmp_path: Path, gl_ok:
     out = tmp_path / "sbs.mp4"
     cmd = [sys.executable, "-m", "eadex", "render", "hold:inspire:box", "-o", str(out), "--max-frames", "3",
            "--width", "320", "--height", "240", "--layout", "side-by-side"]  # fmt: skip
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=_env())
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=gl_env())
     assert p.returncode == 0, p.stderr[-2000:]
     frame = cv2.cvtColor(cv2.imread(str(tmp_path / "sbs.png")), cv2.COLOR_BGR2RGB)
     assert frame.shape == (240, 640, 3)

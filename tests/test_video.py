@@ -4,7 +4,6 @@ backend, ``eadex eval --video`` films the evaluated episodes."""
 from __future__ import annotations
 
 import json
-import os
 import struct
 import subprocess
 import sys
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from gl_helpers import gl_env
 
 from eadex.video import (
     FFmpegNotFoundError,
@@ -24,32 +24,6 @@ from eadex.video import (
     tensorboard_video,
     write_mp4,
 )
-
-_PROBE = """
-import os
-os.environ.setdefault("MUJOCO_GL", "egl")
-import mujoco
-m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>")
-r = mujoco.Renderer(m, 32, 32)
-d = mujoco.MjData(m)
-mujoco.mj_forward(m, d)
-r.update_scene(d)
-r.render()
-"""
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "egl")
-    return env
-
-
-@pytest.fixture(scope="module")
-def gl_ok() -> None:
-    p = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=60, env=_env())
-    if p.returncode != 0:
-        tail = (p.stderr.strip().splitlines() or ["?"])[-1]
-        pytest.skip(f"no OpenGL backend for MuJoCo offscreen rendering (MUJOCO_GL={_env()['MUJOCO_GL']}): {tail}")
 
 
 def _gradient(t: int, h: int, w: int) -> np.ndarray:
@@ -267,7 +241,7 @@ def test_eval_cli_video_dir(tmp_path: Path, gl_ok: None) -> None:
     out = tmp_path / "videos"
     cmd = [sys.executable, "-m", "eadex", "eval", "--policy", "zero", "--hand", "allegro", "--object", "box",
            "--episodes", "2", "--num-envs", "2", "--video", str(out), "--json"]  # fmt: skip
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_env())
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=gl_env())
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads(p.stdout.strip().splitlines()[-1])
     (v,) = res["videos"]
@@ -280,7 +254,7 @@ def test_eval_cli_video_dir(tmp_path: Path, gl_ok: None) -> None:
 
 
 def test_eval_cli_video_without_ffmpeg_fails_before_evaluating(tmp_path: Path) -> None:
-    env = {**_env(), "IMAGEIO_FFMPEG_EXE": str(tmp_path / "none")}
+    env = {**gl_env(), "IMAGEIO_FFMPEG_EXE": str(tmp_path / "none")}
     cmd = [sys.executable, "-m", "eadex", "eval", "--policy", "zero", "--video", str(tmp_path)]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode == 1 and "ffmpeg" in p.stderr and "Traceback" not in p.stderr, p.stderr[-2000:]
