@@ -18,7 +18,7 @@ import resource
 import subprocess
 import sys
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,18 @@ def run_worker(script: str | Path, job: dict[str, Any], timeout: float) -> dict[
             return dict(json.loads(line))
     tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
     return {**head, "error": f"child exited {p.returncode}: {tail}"[:300]}
+
+
+def worker_main(job_json: str, measure: Callable[..., dict[str, Any]], keys: Sequence[str]) -> int:
+    """The child side of :func:`run_worker`: ``measure(**job)`` printed as one JSON line; an
+    exception becomes ``{key: job[key] for key in keys, "error": ...}`` (exit 0, so the parent reads it)."""
+    job = json.loads(job_json)
+    try:
+        row = measure(**job)
+    except Exception as e:
+        row = {**{k: job[k] for k in keys}, "error": f"{type(e).__name__}: {e}"[:300]}
+    print(json.dumps(jsonable(row)), flush=True)
+    return 0
 
 
 # ---------------------------------------------------------------------------- demos / backends

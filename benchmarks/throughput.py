@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import os
 import sys
 import time
@@ -391,13 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        job = json.loads(args.worker)
-        try:
-            row = measure(**job)
-        except Exception as e:
-            row = {"backend": job["backend"], "num_envs": job["num_envs"], "error": f"{type(e).__name__}: {e}"[:300]}
-        print(json.dumps(C.jsonable(row)), flush=True)
-        return 0
+        return C.worker_main(args.worker, measure, ("backend", "num_envs"))
     if args.quick:
         args.min_time = min(args.min_time, 1.0)
         args.rounds = min(args.rounds, 2)

@@ -23,7 +23,6 @@ Writes ``warp_gpu.csv`` and ``warp_gpu.md`` to ``--out`` (default ``results/warp
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -117,13 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        job = json.loads(args.worker)
-        try:
-            row = measure(**job)
-        except Exception as e:
-            row = {"device": job["device"], "num_envs": job["num_envs"], "error": f"{type(e).__name__}: {e}"[:300]}
-        print(json.dumps(C.jsonable(row)), flush=True)
-        return 0
+        return C.worker_main(args.worker, measure, ("device", "num_envs"))
     args.demo = args.demo or C.default_demo_kind()
     start = time.time()
     device = args.device or cuda_device()
