@@ -150,28 +150,37 @@ def _reduce(t_pair: np.ndarray, ray: np.ndarray, owner: np.ndarray, t: np.ndarra
     own[ray[closer]] = owner[closer]
 
 
-def cast(scene: Scene, o: np.ndarray, d: np.ndarray, t_min: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest hit (N,) and owner (N,) of rays o (N, 3) or (3,), d (N, 3) against every primitive."""
+def _start(scene: Scene, o: np.ndarray, d: np.ndarray, t_min: float) -> tuple[np.ndarray, ...]:
+    """Rays as float arrays (o broadcast to d's (N, 3)) and their nearest hit (N,) and owner (N,)
+    so far: the ground plane's, or none (``inf``, -1)."""
     d = np.asarray(d, np.float64)
     o = np.broadcast_to(np.asarray(o, np.float64), d.shape)
-    n = d.shape[0]
-    t = np.full(n, np.inf)
-    own = np.full(n, -1, int)
+    t = np.full(d.shape[0], np.inf)
+    own = np.full(d.shape[0], -1, int)
     if scene.plane_n is not None:
-        tp = ray_plane(o, d, scene.plane_n, scene.plane_d, t_min)
-        t, own = tp, np.where(np.isfinite(tp), OWNER_PLANE, -1)
+        t = ray_plane(o, d, scene.plane_n, scene.plane_d, t_min)
+        own = np.where(np.isfinite(t), OWNER_PLANE, -1)
+    return o, d, t, own
+
+
+def _keep_nearer(t: np.ndarray, own: np.ndarray, t_all: np.ndarray, owners: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per ray, the nearer of the hit so far (``t``, ``own``) and the nearest of ``t_all`` (N, P),
+    whose primitives belong to ``owners`` (P,)."""
+    k = np.argmin(t_all, axis=1)
+    tk = t_all[np.arange(len(k)), k]
+    better = tk < t
+    return np.where(better, tk, t), np.where(better, owners[k], own)
+
+
+def cast(scene: Scene, o: np.ndarray, d: np.ndarray, t_min: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest hit (N,) and owner (N,) of rays o (N, 3) or (3,), d (N, 3) against every primitive."""
+    o, d, t, own = _start(scene, o, d, t_min)
     if len(scene.cap_r):
         tc = ray_capsule(o[:, None], d[:, None], scene.cap_a[None], scene.cap_b[None], scene.cap_r[None], t_min)
-        k = np.argmin(tc, axis=1)
-        tk = tc[np.arange(n), k]
-        better = tk < t
-        t, own = np.where(better, tk, t), np.where(better, scene.cap_owner[k], own)
+        t, own = _keep_nearer(t, own, tc, scene.cap_owner)
     if len(scene.tri_owner):
         tt = ray_triangle(o[:, None], d[:, None], scene.tri_v0[None], scene.tri_e1[None], scene.tri_e2[None], t_min)
-        k = np.argmin(tt, axis=1)
-        tk = tt[np.arange(n), k]
-        better = tk < t
-        t, own = np.where(better, tk, t), np.where(better, scene.tri_owner[k], own)
+        t, own = _keep_nearer(t, own, tt, scene.tri_owner)
     return t, own
 
 
@@ -190,14 +199,7 @@ def cast_culled(
     Boxes are (…, 4) ``[u_min, v_min, u_max, v_max]`` in any common 2D parametrisation (image pixels
     here); a primitive box must contain every ray of a group that can hit it (``ray_group`` (N,) int).
     """
-    d = np.asarray(d, np.float64)
-    o = np.broadcast_to(np.asarray(o, np.float64), d.shape)
-    n = d.shape[0]
-    t = np.full(n, np.inf)
-    own = np.full(n, -1, int)
-    if scene.plane_n is not None:
-        tp = ray_plane(o, d, scene.plane_n, scene.plane_d, t_min)
-        t, own = tp, np.where(np.isfinite(tp), OWNER_PLANE, -1)
+    o, d, t, own = _start(scene, o, d, t_min)
     order = np.argsort(ray_group, kind="stable")
     groups, starts, counts = np.unique(ray_group[order], return_index=True, return_counts=True)
     gb = group_boxes[groups]
