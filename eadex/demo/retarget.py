@@ -104,12 +104,13 @@ def continuous_rpy(r: np.ndarray, limit: float = 6.2, fps: float | None = None) 
     b = np.array([a[0] + np.pi, np.pi - a[1], a[2] + np.pi])
     wrap = lambda x: (x + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
     a, b = wrap(a), wrap(b)
+    prev = np.clip(nearest_rpy(r[0], a if abs(a[1]) <= abs(b[1]) else b), -limit, limit)
+    if fps is not None:  # only frame 0's branch is needed: tracking takes over from there
+        return track_rpy(r, prev, fps, limit=limit)
     out = np.empty((len(r), 3))
-    prev = a if abs(a[1]) <= abs(b[1]) else b
-    for t in range(len(r)):
+    out[0] = prev
+    for t in range(1, len(r)):
         out[t] = prev = np.clip(nearest_rpy(r[t], prev), -limit, limit)
-    if fps is not None:
-        return track_rpy(r, out[0], fps, limit=limit)
     return out
 
 
