@@ -50,17 +50,6 @@ def _dls_step(q: np.ndarray, target: np.ndarray, damping: float) -> np.ndarray:
     return np.einsum("...ji,...j->...i", j, np.linalg.solve(jjt, err[..., None])[..., 0])
 
 
-def refine_rpy(target: np.ndarray, init: np.ndarray, damping: float = DAMPING, iterations: int = 6) -> np.ndarray:
-    """Angles (..., 3) of the chain reaching rotations ``target`` (..., 3, 3), by damped least squares
-    from nearby angles ``init`` (..., 3), all entries at once (e.g. a continuous reference turned by
-    a small displacement: the result stays continuous where closed-form angles would jump)."""
-    q = np.asarray(init, dtype=np.float64).copy()
-    t = np.asarray(target, dtype=np.float64)
-    for _ in range(iterations):
-        q = q + _dls_step(q, t, damping)
-    return q
-
-
 def track_rpy(
     rotations: np.ndarray,
     start: np.ndarray,

@@ -12,7 +12,6 @@ from eadex.wrist_ik import (
     MAX_WRIST_SPEED,
     chain_jacobian,
     nearest_rpy,
-    refine_rpy,
     rotation_error_deg,
     track_rpy,
 )
@@ -66,5 +65,4 @@ def test_placement_turns_a_reference_near_the_singularity_continuously() -> None
     target = rz @ rpy_to_mat(rpy[0])
     err = rotation_error_deg(target, new[0])
     assert np.median(err) < 0.01 and (err > 2.0).sum() <= 20  # exact except while the capped joints catch up
-    assert np.allclose(refine_rpy(rpy_to_mat(rpy[0]), rpy[0]), rpy[0], atol=1e-9)
     assert np.allclose(nearest_rpy(rpy_to_mat(rpy[0]), rpy[0]), rpy[0], atol=1e-9)
