@@ -249,6 +249,8 @@ class Trainer:
         #: the last rollout's signals and what the annealer did with them, until the PPO update
         self._pending: tuple[RolloutStats, float, bool] | None = None
         self._call: _Call | None = None
+        #: whether the actor is frozen now (PPOConfig.critic_warmup; set before each update)
+        self._actor_frozen = False
         self._rollout_t0 = time.time()
         self._config_logged_to: Any = None
         self.vec.on_rollout_start = self._on_rollout_start
@@ -380,6 +382,7 @@ class Trainer:
         self._success_window = (self._success_window + rollout.successes)[-200:]
         self._pending = (rollout, mean_len, bool(annealed))
         torch.set_num_threads(self.cfg.update_threads or os.cpu_count() or 1)  # for rsl-rl's PPO update, next
+        self._set_actor_frozen(self.iteration < self.cfg.ppo.warmup_iterations(self.cfg.iterations))
         cur = self.curriculum
         if cur is not None:
             before = len(cur.history)  # one entry per decay, dial-back or hard stop
@@ -388,6 +391,24 @@ class Trainer:
             self.env.set_assist_gains(gains)  # the gains of the next rollout
             changed = len(cur.history) != before
             self._curr_metrics = self._curriculum_metrics(len(rollout.reset_lengths), changed)
+
+    def _set_actor_frozen(self, frozen: bool) -> None:
+        """Critic warm-up (:attr:`PPOConfig.critic_warmup`): while frozen, the actor's parameters
+        (mean and std) get no gradient, so rsl-rl's update trains only the critic, at the configured
+        learning rate with a fixed schedule (the KL of a frozen actor says nothing about the step
+        size). Unfreezing restores the configured schedule from the configured learning rate, as a
+        run without warm-up starts. The phase follows from the iteration alone, so a resumed run
+        re-enters it (its checkpointed learning rate is the one in force)."""
+        if frozen == self._actor_frozen:
+            return
+        self._actor_frozen = frozen
+        ppo = self.cfg.ppo
+        for p in self.alg.get_policy().parameters():
+            p.requires_grad_(not frozen)
+        self.alg.schedule = "fixed" if frozen else ppo.schedule
+        self.alg.learning_rate = ppo.learning_rate
+        for group in self.alg.optimizer.param_groups:
+            group["lr"] = ppo.learning_rate
 
     def _on_iteration(self, it: int, losses: dict[str, float], _stats: dict[str, float]) -> None:
         if it != self.iteration:
@@ -423,6 +444,7 @@ class Trainer:
             **{f"reward_{k}": v for k, v in rollout.reward_means().items()},
             **{f"loss_{k}": v for k, v in losses.items()},
             "learning_rate": float(self.alg.learning_rate),
+            "critic_warmup": float(self._actor_frozen),
             **self._curr_metrics,
         }
         self._curr_metrics = {}

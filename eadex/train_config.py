@@ -61,6 +61,18 @@ class PPOConfig:
         init_std: initial std of the Gaussian policy.
         zero_init_actor_output: zero the actor's output layer so training starts from the demo
             replay (residual actions).
+        clip_value_loss: PPO's clipped value loss (rsl-rl's ``use_clipped_value_loss``): the
+            critic's prediction moves at most ``clip_param`` per iteration. Measured (inspire × box,
+            16 envs): returns are ~14 and the critic starts at ~0, so with the clip it takes ~70
+            iterations to reach them, and until then the advantages are the returns' dependence on
+            the step's place in the rollout, not on the action. Andrychowicz et al. 2021 ("What
+            matters in on-policy RL?", ICLR) found the clip does not help at any threshold.
+        critic_warmup: fraction of the run's iterations (the first ⌈f·iterations⌉) in which the
+            PPO update trains only the critic, at ``learning_rate`` with a fixed schedule, the actor
+            (its mean and std) frozen: the rollouts are the demo replay's and the critic learns
+            their returns before any advantage moves the actor (the critic-only phase of
+            PIRLNav, Ramrakhya et al. CVPR 2023, for RL fine-tuning of a policy that already works).
+            The adaptive schedule then starts from ``learning_rate``. 0: off.
     """
 
     num_steps_per_env: int = 32
@@ -79,6 +91,8 @@ class PPOConfig:
     activation: Activation = "elu"
     init_std: float = 0.15
     zero_init_actor_output: bool = True
+    clip_value_loss: bool = False
+    critic_warmup: float = 0.1
 
     def __post_init__(self) -> None:
         c = "PPOConfig"
@@ -95,11 +109,18 @@ class PPOConfig:
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int | float) and 0.0 <= v <= 1.0, "a number in [0, 1]")
         _check(c, "schedule", self.schedule, self.schedule in ("adaptive", "fixed"), "'adaptive' or 'fixed'")
+        w = self.critic_warmup
+        ok = isinstance(w, int | float) and not isinstance(w, bool) and 0.0 <= w < 1.0
+        _check(c, "critic_warmup", w, ok, "a fraction in [0, 1)")
         acts = Activation.__args__  # type: ignore[attr-defined]
         _check(c, "activation", self.activation, self.activation in acts, f"one of {', '.join(acts)}")
         dims = self.hidden_dims
         ok = isinstance(dims, tuple) and len(dims) > 0 and all(isinstance(d, int) and d >= 1 for d in dims)
         _check(c, "hidden_dims", dims, ok, "a non-empty tuple of integers >= 1")
+
+    def warmup_iterations(self, iterations: int) -> int:
+        """The critic-only iterations of a run of ``iterations`` PPO iterations: ⌈critic_warmup·iterations⌉."""
+        return math.ceil(self.critic_warmup * iterations - 1e-9)
 
     def rsl_rl_cfg(self) -> dict[str, Any]:
         """The train_cfg dict rsl-rl expects (actor / critic / algorithm / obs_groups)."""
@@ -132,6 +153,7 @@ class PPOConfig:
                 "max_grad_norm": self.max_grad_norm,
                 "schedule": self.schedule,
                 "desired_kl": self.desired_kl,
+                "use_clipped_value_loss": self.clip_value_loss,
             },
         }
 

@@ -17,6 +17,7 @@ BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 sys.path.insert(0, str(BENCH))
 
 import _common as C  # noqa: E402
+import compare_grids  # noqa: E402
 import cross_sim  # noqa: E402
 import eval_noise  # noqa: E402
 import grid  # noqa: E402
@@ -348,6 +349,38 @@ def _fake_result(spec: object, k: int, n: int, env_steps: int) -> dict[str, obje
         "train": {"env_steps": env_steps, "anneal_events": 2, "w_imi": 0.2},
         "budget": {"env_steps": env_steps, "train_wall_min": 1.5, "cpu_min": 2.0},
     }
+
+
+def test_compare_grids_pairs_the_same_spec_across_two_folders(tmp_path: Path) -> None:
+    """B − A per mode and task and over all tasks equals paired_bootstrap over the seeds; a key
+    whose budget differs between the folders is left out and named."""
+    args = grid.resolve_args(
+        grid.build_parser().parse_args(
+            ["--hands", "allegro", "inspire", "--objects", "box", "--seeds", "0", "1", "2", "--demo", "hold"]
+        )
+    )
+    specs = grid.plan(args)
+    rng = np.random.default_rng(5)
+    k = {(f, s.key): int(rng.integers(0, 21)) for f in "ab" for s in specs}
+    bad = "inspire-box-s1-fixed"
+    for f in "ab":
+        for s in specs:
+            steps = 640 if (f == "b" and s.key == bad) else 1280
+            C.write_json(grid.result_path(tmp_path / f, s), _fake_result(s, k[(f, s.key)], 20, steps))
+    assert compare_grids.main([str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    rows = {(r["mode"], r["hand"]): r for r in _csv_rows(tmp_path / "b" / "compare_a.csv")}
+
+    def rates(f: str, mode: str, hands: tuple[str, ...]) -> list[float]:
+        keys = [f"{h}-box-s{s}-{mode}" for h in hands for s in (0, 1, 2)]
+        return [k[(f, key)] / 20 for key in keys if not (key == bad)]
+
+    for mode, hands in (("anneal", ("allegro",)), ("fixed", ("inspire",)), ("fixed", ("allegro", "inspire"))):
+        pb = paired_bootstrap(rates("b", mode, hands), rates("a", mode, hands))
+        row = rows[(mode, hands[0] if len(hands) == 1 else "all")]
+        assert int(row["pairs"]) == pb["pairs"] and _num(row["mean_diff"]) == pytest.approx(pb["mean_diff"])
+        assert (_num(row["ci_low"]), _num(row["ci_high"])) == pytest.approx((pb["ci_low"], pb["ci_high"]))
+    assert rows[("fixed", "inspire")]["seeds"] == "0 2"
+    assert f"`{bad}` left out: differs in env steps" in (tmp_path / "b" / "compare_a.md").read_text()
 
 
 def test_summary_statistics_equal_eadex_stats(tmp_path: Path) -> None:

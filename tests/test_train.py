@@ -116,6 +116,28 @@ def test_update_threads_apply_to_the_ppo_update_only(tmp_path: Path) -> None:
     assert seen["update"] == [2, 2] and set(seen["step"]) == {1}
 
 
+def test_critic_warmup_trains_only_the_critic_then_the_actor(tmp_path: Path) -> None:
+    cfg = replace(_cfg(tmp_path), iterations=4, ppo=replace(_cfg(tmp_path).ppo, critic_warmup=0.5))
+    assert cfg.ppo.warmup_iterations(cfg.iterations) == 2
+    assert cfg.ppo.rsl_rl_cfg()["algorithm"]["use_clipped_value_loss"] is False  # the default
+    tr = Trainer(cfg, tmp_path / "run")
+    actor0 = [p.detach().clone() for p in tr.alg.get_policy().parameters()]
+    critic0 = [p.detach().clone() for p in tr.alg.critic.parameters()]
+    rates = []
+    for it in range(4):
+        m = tr.train_iteration()
+        moved = any(not torch.equal(p, q) for p, q in zip(tr.alg.get_policy().parameters(), actor0, strict=True))
+        assert moved == (it >= 2), it  # frozen (mean and std) through the warm-up, trained after it
+        assert m["critic_warmup"] == float(it < 2)
+        rates.append(m["learning_rate"])
+    assert any(not torch.equal(p, q) for p, q in zip(tr.alg.critic.parameters(), critic0, strict=True))
+    assert rates[:2] == [cfg.ppo.learning_rate] * 2  # a fixed schedule in the warm-up
+    assert tr.alg.schedule == "adaptive" and all(p.requires_grad for p in tr.alg.get_policy().parameters())
+    tr.close()
+    with pytest.raises(ValueError, match="critic_warmup"):
+        PPOConfig(critic_warmup=1.0)
+
+
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="nothing to resume"):
         Trainer(_cfg(tmp_path), tmp_path / "empty", resume=True)
