@@ -9,7 +9,9 @@ episode length (paper eqs. 6–8) and sets the env's w_imi / w_bc for the next r
 virtual object controllers) gets the epoch's progress records there too — per reset batch, each
 reward key's weighted episode sum / max episode length and the progressed length
 (:class:`~eadex.vecenv.RolloutStats`) — and sets the env's object-assistance gains for the next
-rollout. Annealer and curriculum are independent: either, both or neither run. After the
+rollout. Annealer and curriculum are independent: either, both or neither run. Before each
+update the trainer also sets the critic warm-up phase (:attr:`PPOConfig.critic_warmup`: in the
+first iterations only the critic learns, the actor stays the demo replay). After the
 PPO update, :meth:`Trainer._on_iteration` (:func:`eadex.rsl_rl_compat.add_iteration_hook`) writes
 the epoch's metrics and checkpoints. rsl-rl's logger (``TrainConfig.logger``: TensorBoard, W&B or
 Neptune) logs its own statistics plus the ``EaDex/*`` metrics, the full run config (text and
