@@ -177,6 +177,22 @@ def is_finished(out: Path, spec: Spec, skip_failed: bool = False) -> bool:
     return r.get("status") == "ok" or (skip_failed and r.get("status") == "failed")
 
 
+def run_results(out: Path) -> dict[str, dict[str, Any]]:
+    """Every training-run result in ``OUT/results`` by key, whatever specs planned them, finished
+    or not (a file that is not JSON is an error naming it)."""
+    folder = out / RunSpec.FOLDER
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{out}: no {RunSpec.FOLDER}/ folder (not a benchmarks/grid.py --out folder)")
+    runs: dict[str, dict[str, Any]] = {}
+    for p in sorted(folder.glob("*.json")):
+        try:
+            r = json.loads(p.read_text())
+        except ValueError as e:
+            raise ValueError(f"{p}: not a result JSON ({e})") from e
+        runs[str(r["key"])] = r
+    return runs
+
+
 def load_results(out: Path, specs: list[Spec]) -> tuple[list[dict[str, Any]], list[str]]:
     """(the results of ``specs`` that exist for the same spec, the keys of those that do not)."""
     found, missing = [], []

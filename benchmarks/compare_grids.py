@@ -36,16 +36,8 @@ COLUMNS = ("mode", "hand", "object", "pairs", "a", "b", "mean_diff", "ci_low", "
 
 
 def load(folder: Path) -> dict[str, dict[str, Any]]:
-    """The ok training-run results of a grid folder by key (baselines are not runs)."""
-    res_dir = folder / "results"
-    if not res_dir.is_dir():
-        raise FileNotFoundError(f"{folder}: no results/ folder (not a benchmarks/grid.py --out folder)")
-    out = {}
-    for p in sorted(res_dir.glob("*.json")):
-        r = R.read_result(p)
-        if r is not None and S.is_ok(r) and "mode" in r.get("spec", {}):
-            out[str(r["key"])] = r
-    return out
+    """The finished training-run results of a grid folder by key."""
+    return {k: r for k, r in R.run_results(folder).items() if S.is_ok(r)}
 
 
 def pair_runs(
@@ -68,28 +60,20 @@ def pair_runs(
 
 
 def table(pairs: dict[tuple[str, S.Task], list[tuple[int, dict, dict]]], metric: str) -> list[dict[str, Any]]:
-    """One row per mode and task, then one "all tasks" row per mode: B − A with its interval."""
+    """One row per mode and task, then one "all tasks" row per mode: B − A with its interval
+    (:func:`_grid_stats.paired_differences`, B in its "anneal" place and A in its "fixed" one)."""
     rows: list[dict[str, Any]] = []
     for mode in sorted({m for m, _ in pairs}):
-        all_a: list[float] = []
-        all_b: list[float] = []
-        all_ids: list[str] = []
-        for (m, task), items in pairs.items():
-            if m != mode:
-                continue
-            seeds = [s for s, ra, rb in items if math.isfinite(S.value(ra, metric) + S.value(rb, metric))]
-            va = [S.value(ra, metric) for s, ra, rb in items if s in seeds]
-            vb = [S.value(rb, metric) for s, ra, rb in items if s in seeds]
-            rows.append(_row(mode, task[2], task[3], seeds, va, vb))
-            all_a += va
-            all_b += vb
-            all_ids += [f"{task[2]}-{task[3]}-s{s}" for s in seeds]
-        rows.append(_row(mode, "all", "all", all_ids, all_a, all_b))
+        by_task = {t: [(s, rb, ra) for s, ra, rb in items] for (m, t), items in pairs.items() if m == mode}
+        per, overall = S.paired_differences(by_task, list(by_task), metric)
+        rows += [_row(mode, t[2], t[3], per[t]) for t in by_task]
+        rows.append(_row(mode, "all", "all", overall))
     return rows
 
 
-def _row(mode: str, hand: str, obj: str, seeds: list[Any], a: list[float], b: list[float]) -> dict[str, Any]:
-    r = S.paired_row(seeds, b, a)  # paired_row's "anneal" − "fixed" is here B − A
+def _row(mode: str, hand: str, obj: str, r: dict[str, Any]) -> dict[str, Any]:
+    """A table row of one :func:`_grid_stats.paired_row` (its "anneal" values are B's, "fixed" A's)."""
+    a, b = r["fixed"], r["anneal"]
     return {
         "mode": mode,
         "hand": hand,
@@ -100,7 +84,7 @@ def _row(mode: str, hand: str, obj: str, seeds: list[Any], a: list[float], b: li
         "mean_diff": r["mean_diff"],
         "ci_low": r["ci_low"],
         "ci_high": r["ci_high"],
-        "seeds": " ".join(str(s) for s in seeds),
+        "seeds": " ".join(str(s) for s in r["seeds"]),
     }
 
 

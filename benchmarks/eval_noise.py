@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
 import _grid_format as F  # noqa: E402
+import _grid_results as R  # noqa: E402
 import _grid_stats as S  # noqa: E402
 
 COLUMNS = ("hand", "object", "mode", "runs", "episodes", "deterministic", "stochastic", "train_recent")
@@ -56,11 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     cache = args.grid / "stochastic"
     cache.mkdir(exist_ok=True)
-    runs: dict[str, dict[str, Any]] = {}
-    for f in sorted((args.grid / "results").glob("*.json")):
-        r = json.loads(f.read_text())
-        if S.is_ok(r) and (args.grid / "runs" / r["key"]).is_dir():
-            runs[r["key"]] = r
+    runs = {k: r for k, r in R.run_results(args.grid).items() if S.is_ok(r) and (args.grid / "runs" / k).is_dir()}
     jobs = [
         (str(args.grid / "runs" / k), k, int(r["eval"]["episodes"]), int(r["spec"].get("eval_seed", 12345)))
         for k, r in runs.items()
