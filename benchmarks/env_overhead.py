@@ -7,6 +7,9 @@ bimanual scene is 0.1–1.5 ms. This script measures that fixed cost per backend
 
 * ``env_us`` / ``backend_us``: wall µs per ``EaDexEnv.step`` and per bare ``backend.step()``
   (zero actions, interleaved rounds, best of 3), ``overhead_us`` = their difference;
+* ``compiled_us`` / ``compiled_overhead_us``: the same for an env built with
+  ``compile_step=True`` (:mod:`eadex.step_math` through ``torch.compile``; its compilation,
+  ``compile_s``, happens before the timing);
 * ``aten_ops``: the torch operator calls per env step (``torch.profiler``, nested calls
   included): a count that does not move with machine load;
 * ``needed_us``: the overhead that ``env / raw ≥ 0.5`` at 1 env would allow (raw = the engine
@@ -31,7 +34,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as C  # noqa: E402
 import throughput as T  # noqa: E402
 
-COLUMNS = ("backend", "env_us", "backend_us", "raw_us", "overhead_us", "aten_ops", "needed_us")
+COLUMNS = (
+    "backend",
+    "env_us",
+    "compiled_us",
+    "backend_us",
+    "raw_us",
+    "overhead_us",
+    "compiled_overhead_us",
+    "aten_ops",
+    "needed_us",
+    "compile_s",
+)
 
 
 def _best(fn: Any, n: int) -> float:
@@ -46,7 +60,9 @@ def measure(backend: str, steps: int = 200) -> dict[str, Any]:
 
     from eadex.env import EaDexEnv
 
-    env = EaDexEnv(backend=backend, hand="allegro", object="box", demo=C.load_demo("allegro", "box", "builtin"))
+    demo = C.load_demo("allegro", "box", "builtin")
+    env = EaDexEnv(backend=backend, hand="allegro", object="box", demo=demo)
+    fast = EaDexEnv(backend=backend, hand="allegro", object="box", demo=demo, compile_step=True)
     try:
         env.reset()
         a = torch.zeros(1, env.action_dim)
@@ -56,20 +72,31 @@ def measure(backend: str, steps: int = 200) -> dict[str, Any]:
             for _ in range(20):
                 env.step(a)
         ops = sum(e.count for e in prof.key_averages() if e.key.startswith("aten::")) / 20
+        fast.reset()
+        t0 = time.perf_counter()
+        fast.step(a)  # compiles
+        compile_s = time.perf_counter() - t0
+        for _ in range(20):
+            fast.step(a)
         env_us = _best(lambda: env.step(a), steps)
+        compiled_us = _best(lambda: fast.step(a), steps)
         backend_us = _best(env.sim.step, steps)
         raw = T._raw_steppers(env.sim, env.spec.substeps)["raw"]
         raw_us = _best(raw, steps)
     finally:
         env.close()
+        fast.close()
     return {
         "backend": backend,
         "env_us": env_us,
+        "compiled_us": compiled_us,
         "backend_us": backend_us,
         "raw_us": raw_us,
         "overhead_us": env_us - backend_us,
+        "compiled_overhead_us": compiled_us - backend_us,
         "aten_ops": ops,
         "needed_us": 2 * raw_us - backend_us,
+        "compile_s": compile_s,
     }
 
 
@@ -91,14 +118,26 @@ def main(argv: list[str] | None = None) -> int:
     md = [
         "# The env layer's cost per control step at 1 env\n\n",
         "Allegro × box, both hands, built-in demo, zero actions; wall µs per call, best of 3 interleaved "
-        "rounds in one process per backend. `overhead` = env − backend; `aten ops` = torch operator calls "
+        "rounds in one process per backend; `compiled`: the env built with `compile_step=True`. "
+        "`overhead` = env − backend; `aten ops` = torch operator calls "
         "per env step (nested included); `needed` = the overhead that env ÷ raw ≥ 0.5 would allow "
         "(2·raw − backend).\n\n",
         C.info_block(C.machine_info()),
         C.markdown_table(
             rows,
             list(COLUMNS),
-            ["backend", "env µs", "backend µs", "raw µs", "overhead µs", "aten ops", "needed µs"],
+            [
+                "backend",
+                "env µs",
+                "compiled env µs",
+                "backend µs",
+                "raw µs",
+                "overhead µs",
+                "compiled overhead µs",
+                "aten ops (eager)",
+                "needed µs",
+                "compile s",
+            ],
         ),
         f"\nWall time {time.time() - t0:.0f} s. Reproduce: `python benchmarks/env_overhead.py --backends "
         f"{' '.join(args.backends)}`.\n",

@@ -27,6 +27,10 @@ the ``env`` (and ``backend``) timing spent inside the engine's own step call (``
 the same physical state, so it is robust to other load on the machine. MuJoCo steps in a thread
 pool and is not clocked.
 
+``--compile-step`` builds the env with ``compile_step=True`` (its per-step tensor math through
+``torch.compile``, :mod:`eadex.step_math`; compiled before the timing, ``build_s`` includes it);
+the ``step`` column says which. Run both to compare them on the same machine.
+
 Steps/s counts env control steps (``num_envs`` × steps / s). Writes ``throughput.csv`` and
 ``throughput.md`` to ``--out`` (default ``results/throughput``)::
 
@@ -53,6 +57,7 @@ import _common as C  # noqa: E402
 COLUMNS = (
     "backend",
     "device",
+    "step",
     "num_envs",
     "env_sps",
     "backend_sps",
@@ -74,6 +79,7 @@ COLUMNS = (
 MD_HEADS = {
     "backend": "backend",
     "device": "device",
+    "step": "env step",
     "num_envs": "envs",
     "env_sps": "env steps/s",
     "backend_sps": "backend steps/s",
@@ -269,7 +275,14 @@ def device_of(sim: Any) -> str:
 
 
 def measure(
-    backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, min_time: float, rounds: int = 3
+    backend: str,
+    num_envs: int,
+    hand: str,
+    obj: str,
+    demo_kind: str,
+    min_time: float,
+    rounds: int = 3,
+    compile_step: bool = False,
 ) -> dict[str, Any]:
     """Time env / backend / raw stepping of one configuration in this process (see module docstring)."""
     import numpy as np
@@ -282,12 +295,16 @@ def measure(
     rss0 = C.current_rss_mb()
     clock = EngineClock(backend)
     t0 = time.perf_counter()
-    env = EaDexEnv(backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0)
-    build_s = time.perf_counter() - t0
-    row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "build_s": build_s, "device": device_of(env.sim)}
+    env = EaDexEnv(
+        backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0, compile_step=compile_step
+    )
+    row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "device": device_of(env.sim)}
+    row["step"] = "compiled" if compile_step else "eager"
     try:
         env.reset()
         zeros = torch.zeros(num_envs, env.action_dim, device=env.device)
+        env.step(zeros)  # a compiled step compiles here
+        row["build_s"] = time.perf_counter() - t0
         sim = env.sim
         raw = _raw_steppers(sim, env.spec.substeps)
         row["raw_engine"] = raw.pop("_engine", "not reachable")  # type: ignore[arg-type]
@@ -329,7 +346,7 @@ def measure(
 def run_child(args: argparse.Namespace, backend: str, n: int) -> dict[str, Any]:
     """Measure one configuration in a fresh child process; a crash or timeout becomes the row's error."""
     job = {"backend": backend, "num_envs": n, "hand": args.hand, "obj": args.object, "demo_kind": args.demo}
-    job.update(min_time=args.min_time, rounds=args.rounds)
+    job.update(min_time=args.min_time, rounds=args.rounds, compile_step=args.compile_step)
     return C.run_worker(__file__, job, args.timeout)
 
 
@@ -369,7 +386,7 @@ def write_report(
         md += [f"- {r['backend']} × {r['num_envs']} envs: {r['error']}\n" for r in errs]
     md.append(
         f"\nTotal wall time {wall:.0f} s. Reproduce: `python benchmarks/throughput.py "
-        f"{'--quick' if args.quick else ''} --out {out}`.\n"
+        f"{'--quick ' if args.quick else ''}{'--compile-step ' if args.compile_step else ''}--out {out}`.\n"
     )
     return C.atomic_write_text(out / "throughput.md", "".join(md))
 
@@ -387,6 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per configuration before giving up")
     ap.add_argument("--out", type=Path, default=Path("results/throughput"))
     ap.add_argument("--quick", action="store_true", help="short timings (< 3 min in all)")
+    ap.add_argument("--compile-step", action="store_true", help="envs with compile_step=True (eadex.step_math)")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:

@@ -16,7 +16,10 @@ measured in one run::
     python benchmarks/train_speed.py --quick --update-threads 1 0   # PPO update on 1 thread / every core
 
 ``--update-threads`` (``TrainConfig.update_threads``, default 1; 0 = every core) gives one row per
-value: the rollout always runs on one torch thread, the PPO update on that many.
+value: the rollout always runs on one torch thread, the PPO update on that many. ``--step eager
+compiled`` gives one row per env step kind (``TrainConfig.compile_step``: the env's per-step
+tensor math through ``torch.compile``, :mod:`eadex.step_math`; it compiles in the warm-up
+iteration, which is not counted).
 
 For ``mujoco_warp`` the ``device`` column names the Warp device (``cpu`` here, ``cuda:0 (<GPU>)``
 on a GPU) and raw = ``mujoco_warp.step`` × substeps on all worlds (see ``throughput.py``).
@@ -45,6 +48,7 @@ COLUMNS = (
     "device",
     "num_envs",
     "update_threads",
+    "step",
     "ppo_steps_per_s",
     "raw_steps_per_s",
     "ppo_over_raw",
@@ -54,7 +58,14 @@ COLUMNS = (
 
 
 def measure(
-    backend: str, num_envs: int, hand: str, obj: str, demo_kind: str, iterations: int, update_threads: int = 1
+    backend: str,
+    num_envs: int,
+    hand: str,
+    obj: str,
+    demo_kind: str,
+    iterations: int,
+    update_threads: int = 1,
+    step: str = "eager",
 ) -> dict[str, Any]:
     """PPO and raw steps/s of one configuration in this process (module docstring)."""
     from eadex.train import TrainConfig, Trainer, default_annealing
@@ -65,7 +76,9 @@ def measure(
         demo.save(demo_path)
         cfg = TrainConfig(hand=hand, object=obj, backend=backend, num_envs=num_envs, iterations=iterations, seed=0)
         ann = default_annealing(cfg.task.rewards)
-        cfg = replace(cfg, demo_path=str(demo_path), annealing=ann, update_threads=update_threads)
+        cfg = replace(
+            cfg, demo_path=str(demo_path), annealing=ann, update_threads=update_threads, compile_step=step == "compiled"
+        )
         with C.quiet_stdout():
             tr = Trainer(cfg, Path(tmp) / "run")
         try:
@@ -87,6 +100,7 @@ def measure(
         "device": device,
         "num_envs": num_envs,
         "update_threads": update_threads,
+        "step": step,
         "ppo_steps_per_s": ppo,
         "raw_steps_per_s": raw_sps,
         "ppo_over_raw": ppo / raw_sps,
@@ -94,9 +108,10 @@ def measure(
     }
 
 
-def run_child(args: argparse.Namespace, backend: str, n: int, threads: int = 1) -> dict[str, Any]:
+def run_child(args: argparse.Namespace, backend: str, n: int, threads: int = 1, step: str = "eager") -> dict[str, Any]:
     """:func:`measure` in a fresh child process; a crash or timeout becomes the row's error."""
     job = {"backend": backend, "num_envs": n, "hand": args.hand, "obj": args.object, "update_threads": threads}
+    job["step"] = step
     job.update(demo_kind=args.demo or C.default_demo_kind(), iterations=args.iterations)
     return C.run_worker(__file__, job, args.timeout)
 
@@ -114,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--update-threads", type=int, nargs="+", default=[1], help="PPO-update torch threads per row (0: every core)"
     )
+    ap.add_argument(
+        "--step", nargs="+", choices=("eager", "compiled"), default=["eager"], help="env step kinds, a row each"
+    )
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--json", action="store_true", help="print one JSON object per row")
     ap.add_argument("--out", type=Path, default=Path("results/train_speed"))
@@ -130,14 +148,14 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     rows = []
     for backend in args.backends:
-        for n, threads in [(n, t) for n in args.envs for t in args.update_threads]:
-            row = run_child(args, backend, n, threads)
+        for n, threads, step in [(n, t, k) for n in args.envs for t in args.update_threads for k in args.step]:
+            row = run_child(args, backend, n, threads, step)
             rows.append(row)
             if args.json:
                 print(json.dumps(row), flush=True)
             else:
                 print(
-                    f"{backend:11s} {n:4d} envs on {row.get('device', '?')}, update threads {threads}: "
+                    f"{backend:11s} {n:4d} envs on {row.get('device', '?')}, update threads {threads}, {step}: "
                     f"PPO {C.fmt(row.get('ppo_steps_per_s'), 0):>7s} steps/s, "
                     f"raw {C.fmt(row.get('raw_steps_per_s'), 0):>7s} steps/s, "
                     f"PPO/raw {C.fmt(row.get('ppo_over_raw'), 2)}"
@@ -154,11 +172,12 @@ def main(argv: list[str] | None = None) -> int:
         C.markdown_table(
             rows,
             list(COLUMNS[:-1]),
-            ["backend", "device", "envs", "update threads", "PPO steps/s", "raw steps/s", "PPO / raw", "its"],
+            ["backend", "device", "envs", "update threads", "env step", "PPO steps/s", "raw steps/s", "PPO/raw", "its"],
         ),
         f"\nWall time {time.time() - t0:.0f} s. Reproduce: `python benchmarks/train_speed.py"
         f"{' --quick' if args.quick else ''}"
-        f"{'' if args.update_threads == [1] else ' --update-threads ' + ' '.join(map(str, args.update_threads))}`.\n",
+        f"{'' if args.update_threads == [1] else ' --update-threads ' + ' '.join(map(str, args.update_threads))}"
+        f"{'' if args.step == ['eager'] else ' --step ' + ' '.join(args.step)}`.\n",
     ]
     C.atomic_write_text(args.out / "train_speed.md", "".join(md))
     return 0 if not any(r.get("error") for r in rows) else 1

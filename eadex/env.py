@@ -30,7 +30,7 @@ the host). Reductions that branch (any env finished? any non-finite action?) rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -45,9 +45,8 @@ from eadex.demo.retargeted import RetargetedDemo
 from eadex.joints import JointLayout
 from eadex.placement import Placement
 from eadex.reference import DemoReference
-from eadex.rewards import terms as R
-from eadex.rewards.torch_math import frame_to_world, rpy_to_quat
 from eadex.scene import SceneSpec, make_scene
+from eadex.step_math import CONTACT_PARTS, StepMath
 from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo
 
 Mode = Literal["train", "replay"]
@@ -88,6 +87,9 @@ class EaDexEnv:
         torch_threads: sets ``torch.set_num_threads`` (process-wide) unless None; 1 is fastest for
             the env's small reward tensors next to a multi-threaded simulator.
         autoreset: reset finished envs inside :meth:`step` (True) or leave that to the caller.
+        compile_step: run the step's tensor math (:meth:`eadex.step_math.StepMath.post_step`)
+            through ``torch.compile``: several times less env overhead per step, ~20 s of
+            compilation when the process first builds an env of this shape; needs a C++ compiler.
     """
 
     def __init__(
@@ -102,6 +104,7 @@ class EaDexEnv:
         mode: Mode = "train",
         torch_threads: int | None = 1,
         autoreset: bool = True,
+        compile_step: bool = False,
     ) -> None:
         if mode not in ("train", "replay"):
             raise ValueError(f"mode must be 'train' or 'replay', got {mode!r}")
@@ -153,25 +156,18 @@ class EaDexEnv:
             return torch.as_tensor(np.asarray(x), dtype=dtype, device=dev)
 
         self._wrist_cols = wrist_cols  # (S, 3) position columns; rotation columns follow them
-        self._wrist_t = on(wrist_cols, torch.long)
-        self._act_cols = on(self.joints.actuated_index, torch.long)
-        self._bottom_points = on(bottom)  # (P, 3) bottom part's hull, part frame
-        p = self.spec.platform
-        self._origin = on([*p.center_xy, p.top_z])
-        self._platform_half = on(np.asarray(p.size[:2]) / 2)
-        self._joint_range = on(np.maximum(self.action_map.upper - self.action_map.lower, 1e-3))
         self._kp_links = tuple(h.qualify(link) for h in self.spec.hands for link in h.keypoint_links)
-        self._use_kp = demo.keypoints is not None and demo.keypoints.shape[1] == len(self._kp_links)
-        self._contact_rows: Tensor | None = None
+        use_kp = demo.keypoints is not None and demo.keypoints.shape[1] == len(self._kp_links)
+        contact_rows = contact_cols = None
         if demo.contact_pos is not None and demo.contact_links:
             report = self.sim.contacts()
             missing = [n for n in demo.contact_links if n not in report.bodies]
             if missing:
                 raise ValueError(f"demo {demo.name!r}: contact links {missing} are not hand collision links")
-            self._contact_rows = on([report.body_index(n) for n in demo.contact_links], torch.long)
-            self._contact_cols = on([report.target_index(t) for t in ("object/bottom", "object/top")], torch.long)
+            contact_rows = on([report.body_index(n) for n in demo.contact_links], torch.long)
+            contact_cols = on([report.target_index(t) for t in CONTACT_PARTS], torch.long)
             part = demo.contact_part
-            if part is not None and part.size and (part.min() < -1 or part.max() >= len(self._contact_cols)):
+            if part is not None and part.size and (part.min() < -1 or part.max() >= len(contact_cols)):
                 raise ValueError(f"demo {demo.name!r}: contact_part must be -1 (none), 0 (bottom) or 1 (top)")
 
         self.w_imi = self.cfg.rewards.w_imi
@@ -191,6 +187,24 @@ class EaDexEnv:
         #: each env's demo reference under its placement, on the device (eadex.reference)
         self.ref = DemoReference(demo, wrist_cols, n, dev, self.cfg.reference_follows_object)
         self.ref.place(self._rows, self.placement)
+        p = self.spec.platform
+        #: the per-step tensor math after the backend's reads (eadex.step_math)
+        self.math = StepMath(
+            self.cfg,
+            self.ref,
+            act_cols=on(self.joints.actuated_index, torch.long),
+            wrist_t=on(wrist_cols, torch.long),
+            joint_range=on(np.maximum(self.action_map.upper - self.action_map.lower, 1e-3)),
+            bottom_points=on(bottom),
+            origin=on([*p.center_xy, p.top_z]),
+            platform_half=on(np.asarray(p.size[:2]) / 2),
+            use_keypoints=use_kp,
+            contact_rows=contact_rows,
+            contact_cols=contact_cols,
+            max_episode_steps=self.max_episode_steps,
+        )
+        self._post_step = torch.compile(self.math.post_step, dynamic=False) if compile_step else self.math.post_step
+        self._weights = on([self.w_imi, self.w_bc])  # (w_imi, w_bc) as the step math reads them
         self._last_targets = on(demo.qpos[np.zeros(n, dtype=np.int64)])  # (N, A) PD targets of the last step
         self.obs_dim = int(self._observe(self.view.state()).shape[1])
         self.assist = self._make_assist(full=True) if self.cfg.object_assist else None  # eadex.assist
@@ -219,6 +233,7 @@ class EaDexEnv:
     def set_demo_weights(self, w_imi: float, w_bc: float) -> None:
         """Set the current imitation and BC reward weights (the annealer's output)."""
         self.w_imi, self.w_bc = float(w_imi), float(w_bc)
+        self._weights = torch.tensor([self.w_imi, self.w_bc], dtype=torch.float64, device=self.device)
 
     # ------------------------------------------------------------------ demo reference per env
     def _placed(self, rows: np.ndarray) -> Placement:
@@ -343,33 +358,25 @@ class EaDexEnv:
         self.frame = self.next_frame(1)
         self.stats.length += 1
 
-        state = self.view.state()
-        finite = torch.isfinite(state.hand_qpos).all(dim=1) & torch.isfinite(state.object_pos).all(dim=1)
-        bad = diverged | ~finite
-        state = _sanitize(state)
-        reward, terms = self._reward(state, a, targets, ref_next)
-        reward = torch.where(bad, torch.zeros_like(reward), reward)
+        kp = self.view.link_poses(self._kp_links)[0] if self.math.use_keypoints else None
+        contacts = None
+        if self.math.uses_contacts:  # the reward reads the object columns only
+            force, position = self.view.contacts(CONTACT_PARTS)
+            contacts = (force, position, *self.view.link_poses(CONTACT_PARTS))
+        state, length = self.view.state(), self.stats.length
+        out = self._post_step(state, diverged, kp, contacts, a, targets, ref_next, self.frame, length, self._weights)
+        bad, reward, terminated, truncated = out["bad"], out["reward"], out["terminated"], out["truncated"]
         self.stats.ret += reward
-
-        on = self._on_platform(state)
-        self.stats.on_platform &= on
-        terminated = bad | ~on
-        truncated = ~terminated & ((self.stats.length >= self.max_episode_steps) | (self.frame >= self.ref.last_frame))
+        self.stats.on_platform &= out["on"]
         done = terminated | truncated
-        ref_pos, ref_quat, ref_angle = self.object_reference(self.frame)
-        pre_reset = {
-            "object_pos": state.object_pos,
-            "object_quat": state.object_quat,
-            "object_angle": state.object_angle,
-            "frame": self.frame.clone(),
-            "ref_object_pos": ref_pos,
-            "ref_object_quat": ref_quat,
-            "ref_object_angle": ref_angle,
-        }
+        pre_reset = {k: out[k] for k in ("object_pos", "object_quat", "object_angle")}
+        pre_reset["frame"] = self.frame.clone()
+        pre_reset.update({k: out[k] for k in ("ref_object_pos", "ref_object_quat", "ref_object_angle")})
+        obs = out["obs"]
         final: dict[str, Any] = {}
         if bool(done.any()):
             idt = torch.nonzero(done).squeeze(1)
-            angle = state.object_angle[idt]
+            angle = out["object_angle"][idt]
             success = truncated[idt] & self.stats.on_platform[idt] & (angle > self.cfg.success_angle)
             final = {
                 "env_ids": _host(idt),
@@ -379,18 +386,18 @@ class EaDexEnv:
                 "start_frame": _host(self.stats.start_frame[idt]),
                 "return": _host(self.stats.ret[idt]),
                 "diverged": _host(bad[idt]),
-                "obs": self._observe(state)[idt].to(torch.float32),
+                "obs": obs[idt],
             }
             if self.autoreset:
                 self._reset_envs(final["env_ids"])
-                state = self.view.state()
+                obs = self.observe()
         info: dict[str, Any] = {
-            "reward_terms": {k: v.to(torch.float32) for k, v in terms.items()},
+            "reward_terms": {k.split("/", 1)[1]: v for k, v in out.items() if k.startswith("terms/")},
             "final": final,
             "diverged": bad,
             "pre_reset": pre_reset,
         }
-        return self._observe(state).to(torch.float32), reward.to(torch.float32), terminated, truncated, info
+        return obs, out["reward32"], terminated, truncated, info
 
     def _check_actions(self, actions: Tensor | np.ndarray) -> Tensor:
         """Actions as float64 (N, A) on the env's device; wrong shape, a non-floating dtype or (unless
@@ -469,100 +476,9 @@ class EaDexEnv:
         """Observations (N, obs_dim) float32 of the current state (what the last step/reset returned)."""
         return self._observe(self.view.state()).to(torch.float32)
 
-    # ------------------------------------------------------------------ observation / reward
-    def _on_platform(self, state: StateTensors) -> Tensor:
-        """Object over the platform: the centre of its bottom part's points over the footprint (unless
-        ``free_carry``) and its lowest point no more than ``platform_z_tol`` below the platform top."""
-        q = state.object_quat / torch.linalg.vector_norm(state.object_quat, dim=-1, keepdim=True)
-        pts = frame_to_world(self._bottom_points[None], state.object_pos[:, None], q[:, None])  # (N, P, 3)
-        centre = (pts[..., :2].amin(dim=1) + pts[..., :2].amax(dim=1)) / 2
-        xy = ((centre - self._origin[:2]).abs() <= self._platform_half).all(dim=-1) | self.cfg.free_carry
-        return xy & (pts[..., 2].amin(dim=1) > self._origin[2] - self.cfg.platform_z_tol)
-
     def _observe(self, state: StateTensors) -> Tensor:
-        q = state.hand_qpos[:, self._act_cols]
-        qd = state.hand_qvel[:, self._act_cols]
-        tpos, _, tang = self.object_reference(self.next_frame(1))
-        obs = torch.cat(
-            [
-                q,
-                0.1 * qd,
-                self.reference(1) - q,
-                state.object_pos - self._origin,
-                state.object_quat,
-                state.object_angle[:, None],
-                0.5 * state.object_linvel,
-                0.2 * state.object_angvel,
-                0.2 * state.object_angle_vel[:, None],
-                tpos - state.object_pos,
-                (tang - state.object_angle)[:, None],
-                (self.frame.to(torch.float64) / max(1, self.ref.last_frame))[:, None],
-            ],
-            dim=1,
-        )
-        return obs.clamp(-self.cfg.obs_clip, self.cfg.obs_clip)
-
-    def _reward(
-        self, state: StateTensors, actions: Tensor, targets: Tensor, ref_cmd: Tensor
-    ) -> tuple[Tensor, dict[str, Tensor]]:
-        rc = self.cfg.rewards
-        f = self.frame
-        tpos, tquat, tang = self.object_reference(f)
-        r_task = R.task_reward(
-            state.object_pos,
-            state.object_quat,
-            state.object_angle,
-            tpos,
-            tquat,
-            tang,
-            rc.beta_pos,
-            rc.beta_rot,
-            rc.beta_ang,
-        )
-        q = state.hand_qpos[:, self._act_cols]
-        ref_wp, ref_wq = self.ref.wrist(f)
-        if self._use_kp:
-            kp, _ = self.view.link_poses(self._kp_links)
-            ref_kp = self.keypoint_reference(f)
-            kp_w, wr_w = rc.imi_kp_weight, rc.imi_wrist_weight
-        else:
-            kp = ref_kp = torch.zeros((self.num_envs, 1, 3), dtype=torch.float64, device=self.device)
-            kp_w, wr_w = 0.0, 1.0
-        r_imi = R.imitation_reward(
-            q[:, self._wrist_t],
-            rpy_to_quat(q[:, self._wrist_t + 3]),
-            kp,
-            ref_wp,
-            ref_wq,
-            ref_kp,
-            rc.imi_kp_coef,
-            rc.imi_wrist_rot_coef,
-            rc.imi_wrist_pos_coef,
-            kp_w,
-            wr_w,
-        )
-        r_bc = R.bc_reward(targets, ref_cmd, self._joint_range, rc.bc_coef)
-        r_con = self._contact_reward(f)
-        r_act = R.action_penalty(actions)
-        terms = {"task": r_task, "imi": r_imi, "bc": r_bc, "con": r_con, "act": r_act}
-        total, _ = R.combine(terms, rc.weights(self.w_imi, self.w_bc))
-        return total, terms
-
-    def _contact_reward(self, frames: Tensor) -> Tensor:
-        ref = self.ref
-        if self._contact_rows is None or ref.contact_pos is None or ref.contact_part is None:
-            return torch.ones(self.num_envs, dtype=torch.float64, device=self.device)
-        rc = self.cfg.rewards
-        parts = ("object/bottom", "object/top")
-        force, position = self.view.contacts(parts)  # the reward reads the object columns only
-        ppos, pquat = self.view.link_poses(parts)
-        ref_part = ref.contact_part[frames]
-        sim_pos, sim_has = R.contact_positions_in_part_frame(
-            force, position, self._contact_rows, self._contact_cols, ppos, pquat, ref_part, rc.contact_min_force, False
-        )
-        return R.contact_reward(
-            sim_pos, sim_has, ref.contact_pos[frames], ref_part >= 0, rc.contact_coef, rc.contact_miss_distance
-        )
+        """Observations (N, obs_dim) float64 of ``state`` at the current frames (:meth:`StepMath.observe`)."""
+        return self.math.observe(state, self.frame)
 
     def close(self) -> None:
         """Release the backend."""
@@ -581,12 +497,3 @@ def _mesh_vertices(path: object) -> np.ndarray:
 
     mesh = trimesh.load(str(path), force="mesh")
     return np.asarray(mesh.convex_hull.vertices, dtype=np.float64)  # type: ignore[attr-defined]
-
-
-def _sanitize(state: StateTensors) -> StateTensors:
-    """Non-finite entries replaced by zeros (a unit quaternion for orientation) so rewards stay finite."""
-    out = {f.name: torch.nan_to_num(getattr(state, f.name), nan=0.0, posinf=0.0, neginf=0.0) for f in fields(state)}
-    q = state.object_quat
-    unit = torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=q.dtype, device=q.device)
-    out["object_quat"] = torch.where(torch.isfinite(q).all(dim=1, keepdim=True), q, unit)
-    return StateTensors(**out)

@@ -286,6 +286,9 @@ class TrainConfig:
             machine. More threads shorten the update (``benchmarks/train_speed.py`` measures it)
             but change the floating-point summation order, so a run is bit-reproducible only at
             the same value.
+        compile_step: run the env's per-step tensor math through ``torch.compile``
+            (:mod:`eadex.step_math`): the same numbers, several times less env overhead per step,
+            ~20 s of compilation per env shape (training and evaluation envs); needs a C++ compiler.
     """
 
     hand: str = "allegro"
@@ -306,6 +309,7 @@ class TrainConfig:
     logger_project: str = "eadex"
     video_every: int = 0
     update_threads: int = 1
+    compile_step: bool = False
 
     def __post_init__(self) -> None:
         c = "TrainConfig"
@@ -316,6 +320,7 @@ class TrainConfig:
         for n in ("video_every", "update_threads"):
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 0, ">= 0")
+        _check(c, "compile_step", self.compile_step, isinstance(self.compile_step, bool), "True or False")
         t = self.time_limit_s
         _check(c, "time_limit_s", t, t is None or (isinstance(t, int | float) and t > 0), "None or a number > 0")
         names = Logger.__args__  # type: ignore[attr-defined]
@@ -360,6 +365,7 @@ class TrainConfig:
             seed=self.seed if seed is None else seed,
             config=task or self.train_task(),
             mode=mode,
+            compile_step=self.compile_step,
         )
 
 

@@ -27,7 +27,7 @@ def test_arctic_mixer_replay_on_imported_object_gives_add_auc(shared: Path, tmp_
     assert demo.meta["source"] == "arctic-processed"
     env = EaDexEnv("mujoco", "inspire", str(folder), demo=demo, num_envs=1, mode="replay")
     # the demo was moved onto the platform: the object's lowest point rests on its top face
-    assert env._on_platform(env.view.state()).all()
+    assert env.math.on_platform(env.view.state()).all()
     res = rollout_episodes(env, lambda o: np.zeros((1, env.action_dim)), episodes=1, compute_add=True)
     env.close()
     assert 0.0 <= res["add_auc3"] <= res["add_auc"] <= 1.0

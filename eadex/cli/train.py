@@ -33,6 +33,7 @@ RESUMABLE = (
     "logger",
     "logger_project",
     "video_every",
+    "compile_step",
 )
 #: flag names of config sections that differ from their field name
 RENAME = {"annealing": "anneal"}

@@ -69,13 +69,15 @@ def imitation_reward(
     return kp_weight * kp + wrist_weight * wrist
 
 
-def bc_reward(targets: Tensor, ref_targets: Tensor, joint_range: Tensor, coef: float) -> Tensor:
+def bc_reward(targets: Tensor, ref_targets: Tensor, joint_range: Tensor, coef: float, check: bool = True) -> Tensor:
     """Behaviour-cloning reward: mean_j exp(−coef·0.5·(q_j − q*_j)²/range_j).
 
     Shapes: targets/ref_targets (N, A) PD targets (policy vs retargeted demo), joint_range (A,) or
     (N, A) = upper − lower limit of each actuated joint (must be > 0). Returns (N,).
+    ``check``: raise ValueError for a range ≤ 0 (reads one bool; a caller that validated its ranges
+    once, like :class:`eadex.step_math.StepMath`, passes False).
     """
-    if bool((joint_range <= 0).any()):
+    if check and bool((joint_range <= 0).any()):
         raise ValueError("bc_reward: joint_range must be > 0 for every joint")
     return torch.exp(-coef * 0.5 * (targets - ref_targets) ** 2 / joint_range).mean(dim=-1)
 
@@ -158,7 +160,7 @@ def action_penalty(actions: Tensor) -> Tensor:
     return (actions**2).mean(dim=-1)
 
 
-def combine(terms: Mapping[str, Tensor], weights: Mapping[str, float]) -> tuple[Tensor, dict[str, Tensor]]:
+def combine(terms: Mapping[str, Tensor], weights: Mapping[str, float | Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
     """Total reward (paper eq. 4 + action penalty): Σ w_k r_k − w_act·penalty.
 
     ``terms`` maps names (see :data:`TERM_NAMES`; any name is allowed) to (N,) tensors, each needing a
@@ -176,7 +178,7 @@ def combine(terms: Mapping[str, Tensor], weights: Mapping[str, float]) -> tuple[
             shape = value.shape
         elif value.shape != shape:
             raise ValueError(f"combine: term {name!r} has shape {tuple(value.shape)}, expected {tuple(shape)}")
-        sign = -1.0 if name in PENALTY_TERMS else 1.0
-        weighted[name] = sign * float(weights[name]) * value
+        w = weights[name]  # a float or a 0-d tensor (a compiled step's annealed weights)
+        weighted[name] = (-w if name in PENALTY_TERMS else w) * value
     total = torch.stack(list(weighted.values()), dim=0).sum(dim=0)
     return total, weighted

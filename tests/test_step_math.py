@@ -1,0 +1,85 @@
+"""The env's per-step tensor math (eadex.step_math): eager and compiled give the same rollout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from eadex.env import EaDexEnv
+from eadex.step_math import StepMath
+
+
+def _rollout(env: EaDexEnv, steps: int) -> tuple[list[np.ndarray], int]:
+    """Everything a step returns over ``steps`` random-action steps with changing demo weights, and
+    the number of episode ends."""
+    obs = env.reset(seed=5)
+    g = torch.Generator().manual_seed(0)
+    rec, ends = [obs.numpy().copy()], 0
+    for t in range(steps):
+        if t % 40 == 0:
+            env.set_demo_weights(0.25 - t / 1000, 0.25 - t / 2000)
+        a = torch.rand(env.num_envs, env.action_dim, generator=g, dtype=torch.float64) * 2 - 1
+        o, r, term, trunc, info = env.step(a)
+        rec += [x.numpy().copy() for x in (o, r, term, trunc)]
+        rec += [v.numpy().copy() for v in (*info["reward_terms"].values(), *info["pre_reset"].values())]
+        if info["final"]:
+            ends += len(info["final"]["env_ids"])
+            rec += [np.asarray(info["final"][k]) for k in ("env_ids", "success", "final_angle", "length", "return")]
+            rec.append(info["final"]["obs"].numpy().copy())
+    return rec, ends
+
+
+def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change() -> None:
+    """``compile_step=True`` (torch.compile of StepMath.post_step) gives the eager rollout — obs,
+    rewards, every reward term (contacts and keypoints included: the built-in demo), terminations,
+    the object state and the episode statistics — over steps with auto-resets (60-step episodes)
+    and changing demo weights; the weights are a tensor input, so annealing recompiles nothing."""
+    from eadex.demo import builtin  # type: ignore[attr-defined]
+    from eadex.task import TaskConfig
+
+    demo = builtin.load("allegro", "box")
+    assert demo.contact_pos is not None and demo.keypoints is not None
+    kw = dict(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=3, seed=2)
+    kw["config"] = TaskConfig(max_episode_steps=60)
+    eager = EaDexEnv(**kw)  # type: ignore[arg-type]
+    fast = EaDexEnv(**kw, compile_step=True)  # type: ignore[arg-type]
+    try:
+        assert fast.math.uses_contacts and fast.math.use_keypoints
+        fast.reset(seed=5)
+        fast.step(torch.zeros(3, fast.action_dim, dtype=torch.float64))  # compiles
+        with torch._dynamo.config.patch(error_on_recompile=True):  # a recompilation would raise
+            (want, ends), (got, _) = _rollout(eager, 150), _rollout(fast, 150)
+    finally:
+        eager.close()
+        fast.close()
+    assert ends >= 6, "the rollout should cross episode ends"
+    assert len(want) == len(got)
+    for w, g in zip(want, got, strict=True):
+        assert w.shape == g.shape and w.dtype == g.dtype
+        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
+
+
+def test_step_math_rejects_a_non_positive_joint_range() -> None:
+    env = EaDexEnv(backend="mujoco", hand="allegro", object="box", num_envs=1)
+    try:
+        m = env.math
+        bad = m.joint_range.clone()
+        bad[0] = 0.0
+        with pytest.raises(ValueError, match="joint_range"):
+            StepMath(
+                m.cfg,
+                m.ref,
+                m.act_cols,
+                m.wrist_t,
+                bad,
+                m.bottom_points,
+                m.origin,
+                m.platform_half,
+                m.use_keypoints,
+                m.contact_rows,
+                m.contact_cols,
+                m.max_episode_steps,
+            )
+    finally:
+        env.close()
