@@ -123,7 +123,8 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     that raises ``gymnasium.error.ResetNeeded``).
 
     Args:
-        hand, object, backend, demo, config, mode, torch_threads: as :class:`~eadex.env.EaDexEnv`
+        hand, object, backend, demo, config, mode, torch_threads, compile_step: as
+            :class:`~eadex.env.EaDexEnv`
             (``demo=None``: the built-in demonstration of hand × object).
         seed: seeds the env at construction (a ``reset()`` without a seed before any seeded
             reset starts from it, so runs are reproducible by default).
@@ -143,6 +144,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         seed: int = 0,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
+        compile_step: bool = False,
     ) -> None:
         _check_render_mode(render_mode)
         self.render_mode = render_mode
@@ -156,6 +158,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             config=config,
             mode=mode,
             torch_threads=torch_threads,
+            compile_step=compile_step,
             autoreset=False,
         )
         self.observation_space = observation_space(self.eadex_env)
@@ -245,6 +248,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         seed: int = 0,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
+        compile_step: bool = False,
     ) -> None:
         _check_render_mode(render_mode)
         if int(num_envs) < 1:
@@ -261,6 +265,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             config=config,
             mode=mode,
             torch_threads=torch_threads,
+            compile_step=compile_step,
             autoreset=True,
         )
         self.single_observation_space = observation_space(self.eadex_env)
