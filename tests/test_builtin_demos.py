@@ -117,7 +117,7 @@ def test_env_uses_builtin_demo(cache: Path) -> None:
 
     env = EaDexEnv(backend="mujoco", hand="xhand", object="waffleiron", demo=None)
     try:
-        assert env.demo.hand == "xhand" and env._contact_rows is not None
+        assert env.demo.hand == "xhand" and env.math.uses_contacts
         obs = env.reset()
         assert obs.shape == (1, env.obs_dim)
     finally:
