@@ -30,8 +30,10 @@ the host). Reductions that branch (any env finished? any non-finite action?) rea
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import torch
@@ -50,6 +52,22 @@ from eadex.step_math import CONTACT_PARTS, StepMath
 from eadex.task import ActionMap, TaskConfig, align_demo, resample_demo
 
 Mode = Literal["train", "replay"]
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _plain_tensors(fn: _F) -> _F:
+    """Run an env method outside inference mode and without autograd, whatever mode the caller is in
+    (rsl-rl rolls out under ``torch.inference_mode``, evaluation under ``no_grad``, a Gymnasium
+    user under neither): every tensor the env makes and keeps is then an ordinary tensor, so the
+    state it updates in place is never an inference tensor, and a compiled step
+    (``compile_step``) sees one kind of input and is compiled once."""
+
+    @functools.wraps(fn)
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        with torch.inference_mode(False), torch.no_grad():
+            return fn(*args, **kwargs)
+
+    return wrapped  # type: ignore[return-value]
 
 
 def load_default_demo(hand: str, obj: str) -> RetargetedDemo:
@@ -92,6 +110,7 @@ class EaDexEnv:
             compilation when the process first builds an env of this shape; needs a C++ compiler.
     """
 
+    @_plain_tensors
     def __init__(
         self,
         backend: str = "mujoco",
@@ -230,6 +249,7 @@ class EaDexEnv:
         """The object assistance, targeting the demo's object state at each env's next frame."""
         return ObjectAssist(self.sim, self.num_envs, lambda: self.object_reference(self.next_frame(1)), full=full)
 
+    @_plain_tensors
     def set_demo_weights(self, w_imi: float, w_bc: float) -> None:
         """Set the current imitation and BC reward weights (the annealer's output)."""
         self.w_imi, self.w_bc = float(w_imi), float(w_bc)
@@ -324,6 +344,7 @@ class EaDexEnv:
         self.stats.on_platform[ids] = True
         self.stats.ret[ids] = 0.0
 
+    @_plain_tensors
     def reset(self, seed: int | None = None) -> Tensor:
         """Reset every environment; returns observations (N, obs_dim)."""
         if seed is not None:
@@ -332,6 +353,7 @@ class EaDexEnv:
         self._reset_envs(self._rows)
         return self.observe()
 
+    @_plain_tensors
     def reset_staggered(self) -> Tensor:
         """Reset with env i starting at a random demo frame (seeded), so that the batch's episodes
         are out of phase (like rsl-rl's ``init_at_random_ep_len``); later episodes start at the
@@ -341,6 +363,7 @@ class EaDexEnv:
         return self.observe()
 
     # ------------------------------------------------------------------ step
+    @_plain_tensors
     def step(self, actions: Tensor | np.ndarray) -> tuple[Tensor, Tensor, Tensor, Tensor, dict[str, Any]]:
         """Apply actions (N, action_dim) for one control step; auto-resets finished envs."""
         a = self._check_actions(actions)
@@ -414,6 +437,8 @@ class EaDexEnv:
         if tuple(a.shape) != (self.num_envs, self.action_dim):
             raise ValueError(f"actions: expected {want}, got shape {tuple(a.shape)}")
         a = a.detach().to(device=self.device, dtype=torch.float64)
+        if a.is_inference():  # the caller's inference tensor: an ordinary copy (see _plain_tensors)
+            a = a.clone()
         bad = ~torch.isfinite(a)
         if bool(bad.any()):
             if self.cfg.nonfinite_actions != "zero":
@@ -442,6 +467,7 @@ class EaDexEnv:
             "placement": {"offset": self.placement.offset.copy(), "yaw": self.placement.yaw.copy()},
         }
 
+    @_plain_tensors
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` (arrays may be tensors); shapes must match this env."""
 
@@ -472,6 +498,7 @@ class EaDexEnv:
         self.placement.yaw[:] = arr(state["placement"]["yaw"])
         self.ref.place(self._rows, self.placement)
 
+    @_plain_tensors
     def observe(self) -> Tensor:
         """Observations (N, obs_dim) float32 of the current state (what the last step/reset returned)."""
         return self._observe(self.view.state()).to(torch.float32)

@@ -19,8 +19,13 @@ def _rollout(env: EaDexEnv, steps: int) -> tuple[list[np.ndarray], int]:
     for t in range(steps):
         if t % 40 == 0:
             env.set_demo_weights(0.25 - t / 1000, 0.25 - t / 2000)
-        a = torch.rand(env.num_envs, env.action_dim, generator=g, dtype=torch.float64) * 2 - 1
-        o, r, term, trunc, info = env.step(a)
+        # the caller's autograd mode changes as in training (rsl-rl's rollout under inference mode,
+        # evaluation under no_grad, a Gymnasium user under neither)
+        mode = (torch.inference_mode, torch.no_grad, torch.enable_grad)[(t // 25) % 3]
+        with mode():
+            a = torch.rand(env.num_envs, env.action_dim, generator=g, dtype=torch.float64) * 2 - 1
+            o, r, term, trunc, info = env.step(a)
+        assert not o.is_inference() and not r.requires_grad
         rec += [x.numpy().copy() for x in (o, r, term, trunc)]
         rec += [v.numpy().copy() for v in (*info["reward_terms"].values(), *info["pre_reset"].values())]
         if info["final"]:
@@ -34,7 +39,9 @@ def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change(
     """``compile_step=True`` (torch.compile of StepMath.post_step) gives the eager rollout — obs,
     rewards, every reward term (contacts and keypoints included: the built-in demo), terminations,
     the object state and the episode statistics — over steps with auto-resets (60-step episodes)
-    and changing demo weights; the weights are a tensor input, so annealing recompiles nothing."""
+    and changing demo weights, called under inference mode, no_grad and neither in turn; the
+    weights are a tensor input and the env makes ordinary tensors in every mode, so neither
+    annealing nor the caller's mode recompiles anything."""
     from eadex.demo import builtin  # type: ignore[attr-defined]
     from eadex.task import TaskConfig
 
