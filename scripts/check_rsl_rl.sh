@@ -1,24 +1,45 @@
 #!/usr/bin/env bash
-# Train briefly against another rsl-rl-lib major than the lock's, in a throwaway venv: the lock's
-# versions of everything else, that rsl-rl-lib, then EaDex's training tests.
+# Train briefly against another rsl-rl-lib major than the lock's: that rsl-rl-lib alone, installed
+# into a throwaway folder that shadows the lock's copy, over the project's .venv (the lock's
+# versions of everything else); its requirements are checked against them; then EaDex's
+# training tests.
 #
 #   bash scripts/check_rsl_rl.sh            # rsl-rl-lib 5.5.2 (the lock has 6.x)
 #   bash scripts/check_rsl_rl.sh 6.1.0      # any version
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VERSION="${1:-5.5.2}"
-LOCK=requirements.lock
-PY="${PYTHON:-python3.11}"
+V=.venv/bin/python
+[ -x "$V" ] || { echo "check_rsl_rl: no .venv (run scripts/setup.sh first)" >&2; exit 1; }
 TMP="$(mktemp -d)"
 trap 'rm -rf "$TMP"' EXIT
-"$PY" -m venv "$TMP/venv"
-V="$TMP/venv/bin/python"
-$V -m pip install -q "$(grep -E '^pip==' $LOCK)"
-$V -m pip install -q "$(grep -E '^torch==' $LOCK)"
-grep -v -E '^rsl-rl-lib==' $LOCK > "$TMP/lock.txt"
-echo "rsl-rl-lib==$VERSION" >> "$TMP/lock.txt"
-$V -m pip install -q -r "$TMP/lock.txt"
-$V -m pip install -q --no-deps -e .
-$V -m pip check
-echo "check_rsl_rl: rsl-rl-lib $($V -c 'from eadex import rsl_rl_compat as c; print(c.version())') in $TMP/venv"
-$V -m pytest -q -p no:cacheprovider tests/test_rsl_rl_compat.py tests/test_train.py
+$V -m pip install -q --no-deps --target "$TMP/site" "rsl-rl-lib==$VERSION"
+PYTHONPATH="$TMP/site" $V - "$VERSION" <<'PY'
+import os
+import sys
+from importlib import metadata
+
+from packaging.requirements import Requirement
+
+want = sys.argv[1]
+dist = next(d for d in metadata.distributions(path=[os.environ["PYTHONPATH"]]) if d.metadata["Name"] == "rsl-rl-lib")
+bad = []
+for r in map(Requirement, dist.requires or []):
+    if r.marker is not None and not r.marker.evaluate({"extra": ""}):
+        continue
+    try:
+        have = metadata.version(r.name)
+    except metadata.PackageNotFoundError:
+        bad.append(f"{r} (not installed)")
+        continue
+    if have not in r.specifier:
+        bad.append(f"{r} (have {have})")
+if bad:
+    sys.exit(f"check_rsl_rl: rsl-rl-lib {dist.version} needs " + "; ".join(bad))
+from eadex import rsl_rl_compat as c
+
+if c.version() != want:
+    sys.exit(f"check_rsl_rl: imported rsl-rl-lib {c.version()}, expected {want}")
+print(f"check_rsl_rl: rsl-rl-lib {c.version()} from {dist.locate_file('')} over the lock's .venv")
+PY
+PYTHONPATH="$TMP/site" $V -m pytest -q -p no:cacheprovider tests/test_rsl_rl_compat.py tests/test_train.py
