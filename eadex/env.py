@@ -189,8 +189,7 @@ class EaDexEnv:
             if part is not None and part.size and (part.min() < -1 or part.max() >= len(contact_cols)):
                 raise ValueError(f"demo {demo.name!r}: contact_part must be -1 (none), 0 (bottom) or 1 (top)")
 
-        self.w_imi = self.cfg.rewards.w_imi
-        self.w_bc = self.cfg.rewards.w_bc
+        self.set_demo_weights(self.cfg.rewards.w_imi, self.cfg.rewards.w_bc)  # also the step math's (2,) tensor
         n = self.num_envs
         #: (N,) long: each env's current demo frame
         self.frame = torch.zeros(n, dtype=torch.long, device=dev)
@@ -223,7 +222,6 @@ class EaDexEnv:
             max_episode_steps=self.max_episode_steps,
         )
         self._post_step = torch.compile(self.math.post_step, dynamic=False) if compile_step else self.math.post_step
-        self._weights = on([self.w_imi, self.w_bc])  # (w_imi, w_bc) as the step math reads them
         self._last_targets = on(demo.qpos[np.zeros(n, dtype=np.int64)])  # (N, A) PD targets of the last step
         self.obs_dim = int(self._observe(self.view.state()).shape[1])
         self.assist = self._make_assist(full=True) if self.cfg.object_assist else None  # eadex.assist
@@ -415,7 +413,7 @@ class EaDexEnv:
                 self._reset_envs(final["env_ids"])
                 obs = self.observe()
         info: dict[str, Any] = {
-            "reward_terms": {k.split("/", 1)[1]: v for k, v in out.items() if k.startswith("terms/")},
+            "reward_terms": out["terms"],
             "final": final,
             "diverged": bad,
             "pre_reset": pre_reset,

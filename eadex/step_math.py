@@ -21,6 +21,7 @@ parts (bottom, top). Units and frames as :mod:`eadex.backends.base` (SI, world z
 from __future__ import annotations
 
 from dataclasses import fields
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -220,12 +221,12 @@ class StepMath:
         frame: Tensor,
         length: Tensor,
         weights: Tensor,
-    ) -> dict[str, Tensor]:
+    ) -> dict[str, Any]:
         """Everything a control step computes after the backend's reads (module docstring).
 
         ``state`` as read (may hold NaN/inf after a blow-up); ``diverged`` (N,) the backend's
         mask; ``frame`` / ``length`` (N,) the demo frame and episode length reached; the rest as
-        :meth:`reward`. Returns a dict of (N, ...) tensors:
+        :meth:`reward`. Returns a dict of (N, ...) tensors (``terms``: a dict of them):
 
         * ``bad``: diverged or non-finite state (the env resets it); ``reward`` (float64, 0 where
           bad) and ``terms`` (float32, unweighted, for logging), ``reward32`` (float32);
@@ -244,7 +245,7 @@ class StepMath:
         terminated = bad | ~on
         truncated = ~terminated & ((length >= self.max_episode_steps) | (frame >= self.ref.last_frame))
         ref_pos, ref_quat, ref_angle = self.ref.object(frame)
-        out = {
+        return {
             "bad": bad,
             "reward": reward,
             "reward32": reward.to(torch.float32),
@@ -258,9 +259,8 @@ class StepMath:
             "ref_object_quat": ref_quat,
             "ref_object_angle": ref_angle,
             "obs": self.observe(state, frame).to(torch.float32),
+            "terms": {k: v.to(torch.float32) for k, v in terms.items()},
         }
-        out.update({f"terms/{k}": v.to(torch.float32) for k, v in terms.items()})
-        return out
 
 
 def sanitize(state: StateTensors) -> StateTensors:
