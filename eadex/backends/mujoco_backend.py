@@ -90,8 +90,8 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._cache_local = np.full((self.num_envs, 3), np.nan)
         self._cache_quat = np.full((self.num_envs, 4), np.nan)
         self._cache_world = np.zeros((self.num_envs, 3))
-        self._warn_ids = [int(w) for w in _BAD_WARNINGS]
-        self._warn_before = np.zeros(self.num_envs, dtype=np.int64)
+        self._warn_ids = np.array([int(w) for w in _BAD_WARNINGS])
+        self._warn_views = [d.warning.number for d in self._datas]  # live views of the counters
         self._qp: np.ndarray | None = None  # (N, nq) / (N, nv) of the current state; None = re-read
         self._qv: np.ndarray | None = None
         self._xpos: np.ndarray | None = None  # (N, nbody, 3) / (N, nbody, 4) body poses; None = re-read
@@ -208,16 +208,17 @@ class MujocoBackend(Lifecycle, AssistMixin):
             self._datas[i].qfrc_applied[:] = frc[r]
 
     # ------------------------------------------------------------------ stepping
-    def _step_range(self, envs: Sequence[int], nstep: int | None = None, first: bool = True, last: bool = True) -> None:
+    def _warnings(self) -> np.ndarray:
+        """(N,) how often each env's MjData has raised a bad-qpos/qvel/qacc warning since its reset."""
+        return np.stack(self._warn_views)[:, self._warn_ids].sum(axis=1)
+
+    def _step_range(self, envs: Sequence[int], nstep: int | None = None, last: bool = True) -> None:
         """Step envs ``nstep`` physics steps (a control step by default), then (``last``) update their
-        kinematics (xpos/xquat of the new qpos); ``first`` records the warning counters. MuJoCo calls only."""
-        m, datas, w = self.model, self._datas, self._warn_ids
+        kinematics (xpos/xquat of the new qpos). MuJoCo calls only."""
+        m, datas = self.model, self._datas
         n = self.spec.substeps if nstep is None else nstep
-        before = self._warn_before
         for i in envs:
             d = datas[i]
-            if first:
-                before[i] = sum(d.warning[k].number for k in w)
             mujoco.mj_step(m, d, nstep=n)
             if last:
                 mujoco.mj_kinematics(m, d)
@@ -242,18 +243,17 @@ class MujocoBackend(Lifecycle, AssistMixin):
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
         self._check_open()
+        before = self._warnings()
         if self._assist.active.any():
             n = self.spec.substeps
             for k in range(n):
                 self._apply_assist()
-                self._run(lambda envs, k=k: self._step_range(envs, 1, k == 0, k == n - 1))  # type: ignore[misc]
+                self._run(lambda envs, k=k: self._step_range(envs, 1, k == n - 1))  # type: ignore[misc]
         else:
             self._run(self._step_range)
         self._qp = self._qv = self._xpos = self._xquat = None
         qp, qv = self._read()
-        w = self._warn_ids
-        after = np.array([sum(d.warning[k].number for k in w) for d in self._datas], dtype=np.int64)
-        return exploded(qp, qv) | (after != self._warn_before)
+        return exploded(qp, qv) | (self._warnings() != before)
 
     # ------------------------------------------------------------------ queries
     def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -281,22 +281,32 @@ class MujocoBackend(Lifecycle, AssistMixin):
             allowed = np.zeros(nt + 1, dtype=bool)  # the last entry: a geom without a column (-1)
             allowed[sorted(target_columns(targets))] = True
             col = np.where(allowed[col], col, -1)
-        env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas)
-        force = np.zeros((n * nb * nt, 3))
-        wpos = np.zeros((n * nb * nt, 3))
-        wsum = np.zeros(n * nb * nt)
+
+        def wanted(g: np.ndarray) -> np.ndarray:  # a hand/object-part body touching a target column
+            return ((row[g[:, 1]] >= 0) & (col[g[:, 0]] >= 0)) | ((row[g[:, 0]] >= 0) & (col[g[:, 1]] >= 0))
+
+        env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas, wanted)
+        size = n * nb * nt
+        force: np.ndarray = np.zeros((size, 3))
+        wpos: np.ndarray = np.zeros((size, 3))
+        wsum: np.ndarray = np.zeros(size)
         if len(fn):
-            # normal points geom1 -> geom2: the force on geom2 is +fn * normal, geom1 gets the opposite
+            # normal points geom1 -> geom2: the force on geom2 is +fn * normal, geom1 gets the opposite.
+            # One bincount per sum, both directions concatenated in np.add.at's order (bit-identical to it).
+            cells, fs, ps, ws = [], [], [], []
             for body, other, sgn in ((g[:, 1], g[:, 0], 1.0), (g[:, 0], g[:, 1], -1.0)):
                 r, t = row[body], col[other]
                 keep = (r >= 0) & (t >= 0)
-                if not keep.any():
-                    continue
-                cell = (env[keep] * nb + r[keep]) * nt + t[keep]
                 f = fn[keep]
-                np.add.at(force, cell, sgn * f[:, None] * normal[keep])
-                np.add.at(wpos, cell, np.abs(f)[:, None] * pos[keep])
-                np.add.at(wsum, cell, np.abs(f))
+                cells.append((env[keep] * nb + r[keep]) * nt + t[keep])
+                fs.append(sgn * f[:, None] * normal[keep])
+                ps.append(np.abs(f)[:, None] * pos[keep])
+                ws.append(np.abs(f))
+            cell = np.concatenate(cells)
+            xyz = (cell[:, None] * 3 + np.arange(3)).ravel()
+            force = np.bincount(xyz, np.concatenate(fs).ravel(), minlength=3 * size).reshape(size, 3)
+            wpos = np.bincount(xyz, np.concatenate(ps).ravel(), minlength=3 * size).reshape(size, 3)
+            wsum = np.bincount(cell, np.concatenate(ws), minlength=size)
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]
         return ContactReport(
@@ -315,6 +325,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         if self._pool is not None:
             self._pool.shutdown(wait=True)
         self._datas = []
+        self._warn_views = []
         self._closed = True
 
     def __del__(self) -> None:
@@ -324,11 +335,15 @@ class MujocoBackend(Lifecycle, AssistMixin):
 
 
 def batched_normal_forces(
-    m: mujoco.MjModel, datas: Sequence[mujoco.MjData]
+    m: mujoco.MjModel,
+    datas: Sequence[mujoco.MjData],
+    wanted: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Active contacts of every MjData in ``datas``, concatenated: env index (C,), geom pairs (C, 2),
     normal force (C,) (what ``mj_contactForce`` gives first), world normal geom1 -> geom2 (C, 3),
-    position (C, 3). Per env only the raw arrays are read; the arithmetic is one vectorised pass."""
+    position (C, 3). Per env only the raw arrays are read; the arithmetic is one vectorised pass.
+    ``wanted``: geom pairs (C, 2) -> bool (C,), the contacts to keep (all by default), applied
+    before the force arithmetic so that only those are computed."""
     geoms, adrs, dims, frames, poss, efcs, counts = [], [], [], [], [], [], []
     for d in datas:
         nc = d.ncon
@@ -349,7 +364,10 @@ def batched_normal_forces(
     efc_off = np.cumsum([0] + [len(e) for e in efcs[:-1]])
     efc = np.concatenate(efcs)
     adr = np.concatenate(adrs).astype(np.int64)
+    geom = np.concatenate(geoms).astype(np.int64)
     act = adr >= 0
+    if wanted is not None:
+        act &= wanted(geom)
     env, adr = env[act], adr[act] + efc_off[env[act]]
     dim = np.concatenate(dims)[act]
     if m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
@@ -358,11 +376,14 @@ def batched_normal_forces(
         nrow = np.where(dim > 1, 2 * (dim - 1), 1)
         k = np.arange(int(nrow.max(initial=1)))
         rows = adr[:, None] + k[None, :]
-        use = k[None, :] < nrow[:, None]
-        fn = np.where(use, efc[np.where(use, rows, 0)], 0.0).sum(axis=1)
+        if nrow.min(initial=len(k)) == len(k):  # one condim for every contact (the usual case)
+            fn = efc[rows].sum(axis=1)
+        else:
+            use = k[None, :] < nrow[:, None]
+            fn = np.where(use, efc[np.where(use, rows, 0)], 0.0).sum(axis=1)
     frame = np.concatenate(frames)[act]
     pos = np.concatenate(poss)[act]
-    return env, np.concatenate(geoms)[act].astype(np.int64), fn, frame[:, :3].copy(), pos
+    return env, geom[act], fn, frame[:, :3].copy(), pos
 
 
 def normal_forces(m: mujoco.MjModel, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
