@@ -1,8 +1,9 @@
 """MuJoCo implementation of :class:`~eadex.backends.base.SimBackend`: one MjModel, one MjData per env.
 
 ``step()`` runs ``spec.substeps`` ``mj_step`` per env, env chunks in a thread pool (``mj_step``
-releases the GIL; the workers run nothing but MuJoCo calls), then reads every env's qpos/qvel
-once into batched arrays that ``get_state`` and the divergence test use. Free-joint angular
+releases the GIL), and each worker copies its env's new qpos/qvel, body poses and warning
+counters into batched arrays right after stepping it (while they are in its core's cache); those
+serve ``get_state``, ``link_poses`` and the divergence test until the state changes. Free-joint angular
 velocity is body-local in MuJoCo and world frame in the protocol; it is converted both ways (an
 unchanged value round-trips bit-exactly through a batched cache). ``set_state`` resets each
 written env's MjData first (warm start, time, garbage of a diverged env) and keeps its PD
@@ -96,6 +97,10 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._qv: np.ndarray | None = None
         self._xpos: np.ndarray | None = None  # (N, nbody, 3) / (N, nbody, 4) body poses; None = re-read
         self._xquat: np.ndarray | None = None
+        m, n = self.model, self.num_envs  # the workers copy each stepped env's state into these
+        self._out_qp, self._out_qv = np.zeros((n, m.nq)), np.zeros((n, m.nv))
+        self._out_xpos, self._out_xquat = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4))
+        self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
         nthreads = num_threads if num_threads is not None else min(os.cpu_count() or 1, self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
         self._pool = ThreadPoolExecutor(self._nthreads) if self._nthreads > 1 else None
@@ -214,7 +219,8 @@ class MujocoBackend(Lifecycle, AssistMixin):
 
     def _step_range(self, envs: Sequence[int], nstep: int | None = None, last: bool = True) -> None:
         """Step envs ``nstep`` physics steps (a control step by default), then (``last``) update their
-        kinematics (xpos/xquat of the new qpos). MuJoCo calls only."""
+        kinematics (xpos/xquat of the new qpos) and copy qpos, qvel, body poses and warning counters
+        into the batched ``_out_*`` arrays while the env's data is still in this core's cache."""
         m, datas = self.model, self._datas
         n = self.spec.substeps if nstep is None else nstep
         for i in envs:
@@ -222,6 +228,9 @@ class MujocoBackend(Lifecycle, AssistMixin):
             mujoco.mj_step(m, d, nstep=n)
             if last:
                 mujoco.mj_kinematics(m, d)
+                self._out_qp[i], self._out_qv[i] = d.qpos, d.qvel
+                self._out_xpos[i], self._out_xquat[i] = d.xpos, d.xquat
+                self._out_warn[i] = self._warn_views[i]
 
     def _forward_range(self, envs: Sequence[int]) -> None:
         m = self.model
@@ -251,9 +260,9 @@ class MujocoBackend(Lifecycle, AssistMixin):
                 self._run(lambda envs, k=k: self._step_range(envs, 1, k == n - 1))  # type: ignore[misc]
         else:
             self._run(self._step_range)
-        self._qp = self._qv = self._xpos = self._xquat = None
-        qp, qv = self._read()
-        return exploded(qp, qv) | (self._warnings() != before)
+        self._qp, self._qv, self._xpos, self._xquat = self._out_qp, self._out_qv, self._out_xpos, self._out_xquat
+        after = self._out_warn[:, self._warn_ids].sum(axis=1)
+        return exploded(self._qp, self._qv) | (after != before)
 
     # ------------------------------------------------------------------ queries
     def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
