@@ -159,8 +159,9 @@ def timed(
             clock.on = False
 
 
-def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
-    """Raw engine step closures for the backend object ``sim`` (empty when its internals are unknown)."""
+def _raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, Callable[[], None]]:
+    """Raw engine step closures for the backend object ``sim`` (empty when its internals are unknown);
+    MuJoCo's steps copies of its current MjData, ``threaded`` adds the thread-pool variant."""
     name = type(sim).__name__
     out: dict[str, Callable[[], None]] = {}
     if name == "MujocoBackend":
@@ -176,7 +177,7 @@ def _raw_steppers(sim: Any, substeps: int) -> dict[str, Callable[[], None]]:
 
         out["raw"] = serial
         nthreads = max(1, min(os.cpu_count() or 1, len(datas)))
-        if nthreads > 1:
+        if nthreads > 1 and threaded:
             pool = ThreadPoolExecutor(nthreads)
             bounds = [len(datas) * i // nthreads for i in range(nthreads + 1)]
             chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(nthreads)]

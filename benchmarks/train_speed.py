@@ -4,10 +4,14 @@ Per (backend, num_envs) one fresh child process builds the :class:`~eadex.train.
 ``eadex train`` (same PPO and network settings, fixed annealing thresholds so no replay
 calibration is timed) and runs ``--iterations`` PPO iterations; the first one is warm-up and not
 counted. ``ppo_steps_per_s`` = env steps ÷ wall time of the counted iterations (rollout, policy
-inference, reward, update and annealing included). Then, in the same process and on the same
+inference, reward, update and annealing included). In the same process and on the same
 scene objects, the raw engine is timed exactly as ``throughput.py``'s ``raw`` column does
-(MuJoCo: serial ``mj_step`` × substeps on copies of the backend's MjData), so the ratio is
-measured in one run::
+(MuJoCo: serial ``mj_step`` × substeps on copies of the backend's MjData). The raw timing is
+interleaved with the PPO iterations: after each counted iteration, for half its wall time, from
+copies of the states the run has reached, so both see the same machine load (this 2-core VM's
+speed drifts by ±15 % within minutes) and the same contacts (an engine step's cost depends on the
+state). PyBullet, SAPIEN and MuJoCo Warp step their own clients / worlds, whose state is saved
+before and written back after. The ratio is thus measured in one run::
 
     python benchmarks/train_speed.py --quick            # 16 and 64 envs on MuJoCo
     python benchmarks/train_speed.py --quick --json     # one JSON object per row
@@ -82,17 +86,27 @@ def measure(
         with C.quiet_stdout():
             tr = Trainer(cfg, Path(tmp) / "run")
         try:
-            metrics = tr.train()
-            counted = metrics[1:] or metrics
-            per_iter = tr.train_cfg["num_steps_per_env"] * num_envs
-            steps = per_iter * len(counted)
-            wall = sum(per_iter / m["fps"] for m in counted)  # fps = one iteration's env steps / its wall time
             device = T.device_of(tr.env.sim)
-            raw = T._raw_steppers(tr.env.sim, tr.env.spec.substeps)
-            tr.env.reset()
-            dt, n, _ = T.timed(raw["raw"], max(1.0, min(5.0, wall / 2)))
+            per_iter = tr.train_cfg["num_steps_per_env"] * num_envs
+            wall = dt = 0.0
+            n = counted = 0
+            with C.quiet_stdout():
+                tr.train_iteration()  # warm-up (and compilation), not counted
+                for _ in range(max(1, iterations - 1)):
+                    it_wall = per_iter / tr.train_iteration()["fps"]  # fps = its env steps / its wall time
+                    wall, counted = wall + it_wall, counted + 1
+                    # raw right after each iteration, for half its time, from the states the run is in
+                    # (MuJoCo: copies of its MjData): both see the same machine load and contacts
+                    sim = tr.env.sim
+                    saved = None if type(sim).__name__ == "MujocoBackend" else sim.get_state()
+                    raw = T._raw_steppers(sim, tr.env.spec.substeps, threaded=False)["raw"]
+                    t, k, _ = T.timed(raw, max(0.2, it_wall / 2), warmup=0)
+                    if saved is not None:  # raw stepped the backend's own clients / worlds: put them back
+                        sim.set_state(saved)
+                    dt, n = dt + t, n + k
         finally:
             tr.close()
+    steps = per_iter * counted
     ppo = steps / wall
     raw_sps = num_envs * n / dt
     return {
@@ -104,7 +118,7 @@ def measure(
         "ppo_steps_per_s": ppo,
         "raw_steps_per_s": raw_sps,
         "ppo_over_raw": ppo / raw_sps,
-        "iterations": len(counted),
+        "iterations": counted,
     }
 
 
