@@ -47,6 +47,7 @@ import mujoco
 import numpy as np
 
 from eadex.backends._assist import AssistController
+from eadex.backends.base import SimState
 from eadex.hands.config import HandConfig
 from eadex.joints import JointLayout
 from eadex.math3d import quat_conj, quat_normalize, quat_rotate
@@ -86,6 +87,25 @@ class BuiltScene:
     geom_col: np.ndarray  # (ngeom,) contact-report column when this geom is the target, -1 if none
     qpos_init: np.ndarray  # (nq,)
     ctrl_init: np.ndarray  # (nu,)
+
+    def sim_state(self, qpos: np.ndarray, qvel: np.ndarray) -> SimState:
+        """The protocol's :class:`SimState` (copies) of batched qpos (N, nq) and qvel (N, nv): the
+        object's angular velocity rotated from MuJoCo's body frame into the world by its quaternion
+        (normalised; NaN-safe). One home for MuJoCo's layout, shared by the native and the Warp backend."""
+        fq, fd = self.free_qpos_adr, self.free_dof_adr
+        quat = qpos[:, fq + 3 : fq + 7].copy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            angvel = quat_rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), qvel[:, fd + 3 : fd + 6])
+        return SimState(
+            hand_qpos=qpos[:, self.hand_qpos_adr],
+            hand_qvel=qvel[:, self.hand_dof_adr],
+            object_pos=qpos[:, fq : fq + 3].copy(),
+            object_quat=quat,
+            object_linvel=qvel[:, fd : fd + 3].copy(),
+            object_angvel=angvel,
+            object_angle=qpos[:, self.hinge_qpos_adr].copy(),
+            object_angle_vel=qvel[:, self.hinge_dof_adr].copy(),
+        )
 
     def assist_qfrc(self, assist: AssistController, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """(K, nv) ``qfrc_applied`` rows of the object-assistance wrench of envs ``ids`` at their

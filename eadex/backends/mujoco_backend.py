@@ -137,24 +137,13 @@ class MujocoBackend(Lifecycle, AssistMixin):
     def get_state(self) -> SimState:
         """Current state of every env (copies; object angular velocity in the world frame)."""
         self._check_open()
-        b = self._b
         qp, qv = self._read()
-        fq, fd = b.free_qpos_adr, b.free_dof_adr
-        quat = qp[:, fq + 3 : fq + 7].copy()
-        local = qv[:, fd + 3 : fd + 6]
-        angvel = _rotate(quat, local)
+        st = self._b.sim_state(qp, qv)
+        fd = self._b.free_dof_adr
+        local, quat = qv[:, fd + 3 : fd + 6], st.object_quat
         same = np.all(self._cache_local == local, axis=1) & np.all(self._cache_quat == quat, axis=1)
-        angvel[same] = self._cache_world[same]
-        return SimState(
-            hand_qpos=qp[:, b.hand_qpos_adr],
-            hand_qvel=qv[:, b.hand_dof_adr],
-            object_pos=qp[:, fq : fq + 3].copy(),
-            object_quat=quat,
-            object_linvel=qv[:, fd : fd + 3].copy(),
-            object_angvel=angvel,
-            object_angle=qp[:, b.hinge_qpos_adr].copy(),
-            object_angle_vel=qv[:, b.hinge_dof_adr].copy(),
-        )
+        st.object_angvel[same] = self._cache_world[same]
+        return st
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default), reset solver history, run ``mj_forward``."""

@@ -272,22 +272,7 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
     def get_state(self) -> SimState:
         """Current state of every env as float64 numpy copies (object angular velocity in the world frame)."""
         self._check_open()
-        b = self._b
-        qp, qv = _np(self._qpos), _np(self._qvel)
-        fq, fd = b.free_qpos_adr, b.free_dof_adr
-        quat = qp[:, fq + 3 : fq + 7].copy()
-        with np.errstate(invalid="ignore", divide="ignore"):
-            angvel = np_quat_rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), qv[:, fd + 3 : fd + 6])
-        return SimState(
-            hand_qpos=qp[:, b.hand_qpos_adr],
-            hand_qvel=qv[:, b.hand_dof_adr],
-            object_pos=qp[:, fq : fq + 3].copy(),
-            object_quat=quat,
-            object_linvel=qv[:, fd : fd + 3].copy(),
-            object_angvel=angvel,
-            object_angle=qp[:, b.hinge_qpos_adr].copy(),
-            object_angle_vel=qv[:, b.hinge_dof_adr].copy(),
-        )
+        return self._b.sim_state(_np(self._qpos), _np(self._qvel))
 
     def state_tensors(self) -> dict[str, torch.Tensor]:
         """The state of :meth:`get_state` as float32 torch tensors on the device (``SimState`` field
