@@ -491,3 +491,36 @@ def test_written_state_link_poses_match_physx(assets: dict[str, Path]) -> None:
             d = min(np.abs(quat[i, k] - p.q).max(), np.abs(quat[i, k] + p.q).max())
             assert d < 2e-6, nm
     b.close()
+
+
+def test_stepped_link_poses_by_batched_kinematics_match_physx(assets: dict[str, Path]) -> None:
+    """From FK_MIN_ENVS envs on, link poses after a step are float64 kinematics of the packed state
+    rows: every link of the real Allegro × box scene agrees with PhysX's own poses after noisy
+    steps, and fewer envs give PhysX's values (the getters)."""
+    from eadex.backends.sapien_backend import FK_MIN_ENVS
+    from eadex.scene import make_scene
+
+    try:
+        spec = make_scene("allegro", "box")
+    except (FileNotFoundError, KeyError, ValueError) as e:  # pragma: no cover - assets missing
+        pytest.skip(f"built-in assets unavailable: {e}")
+    rng = np.random.default_rng(0)
+    for n in (FK_MIN_ENVS, 1):
+        b = SapienBackend(spec, n)
+        names = list(b._envs[0].links)
+        lo, hi = b.actuated_limits[:, 0], b.actuated_limits[:, 1]
+        worst = 0.0
+        for _ in range(10):
+            b.set_joint_targets(rng.uniform(lo, hi, (n, len(lo))))
+            assert not b.step().any()
+            pos, quat = b.link_poses(names)
+            for i, env in enumerate(b._envs):
+                for k, nm in enumerate(names):
+                    p = env.links[nm].entity_pose
+                    worst = max(worst, float(np.abs(pos[i, k] - p.p).max()))
+                    worst = max(worst, float(min(np.abs(quat[i, k] - p.q).max(), np.abs(quat[i, k] + p.q).max())))
+        if n >= FK_MIN_ENVS:
+            assert 0.0 < worst < 2e-6  # float64 kinematics, not PhysX's float32 numbers
+        else:
+            assert worst == 0.0
+        b.close()

@@ -66,7 +66,9 @@ construction, the getters are the fallback) is taken right after its last subste
 ``set_state``; ``get_state`` and the divergence check slice those rows for all envs at once (the
 values are PhysX's, as the getters return them). ``contacts()`` gathers the touching points of all
 envs, then sums them in one vectorised pass; the cost left is SAPIEN's per-object Python access
-(~2.5 µs per contact pair, ~0.8 µs per point).
+(~2.5 µs per contact pair, ~0.8 µs per point). ``link_poses`` after a step: from ``FK_MIN_ENVS``
+envs on, float64 kinematics of those rows in one batched pass (``_sapien_fk.FkForest``) instead
+of an ``entity_pose`` getter per link and env (64 envs: 14.6 → 4.4 ms a control step).
 """
 
 from __future__ import annotations
@@ -76,13 +78,12 @@ from dataclasses import fields
 
 import numpy as np
 import sapien
-from sapien import physx
 
 from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._lifecycle import Lifecycle
 from eadex.backends._sapien_assist import assist_wrench, object_rows, send_assist
 from eadex.backends._sapien_build import SapienEnv, build_env, collision_words, pack_offsets, state_row
-from eadex.backends._sapien_fk import fk, fk_table, pose64
+from eadex.backends._sapien_fk import FkForest, fk_table, pose64
 from eadex.backends._state import contact_report, initial_state
 from eadex.backends.base import (
     CONTACT_TARGETS,
@@ -99,6 +100,12 @@ from eadex.math3d import cross, quat_rotate, quat_to_mat
 from eadex.scene import SceneSpec, validate_scene
 
 _COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
+#: from this many envs on, ``link_poses`` after a step is float64 forward kinematics of the packed
+#: state rows, all envs in one batched pass (``_sapien_fk.FkForest``; it agrees with PhysX's float32
+#: link poses to ≤ 1.3e-7 m); below, one ``entity_pose`` getter per link and env. Measured
+#: (Allegro × box, 60 links, 2 cores): the batched pass 0.53 ms at 1 env, 2.8 ms at 64; the getters
+#: ~3.4 µs per link and env (36 links a step: 0.12 ms at 1 env, 7.8 ms at 64)
+FK_MIN_ENVS = 8
 _COL_HAND = _COL["hand"]
 _ZERO3 = np.zeros(3, dtype=np.float32)
 
@@ -159,8 +166,9 @@ class SapienBackend(Lifecycle, AssistMixin):
             limits.append(lim.astype(np.float64))
             shaped = {lk.name for lk in art.links if len(lk.collision_shapes) > 0}
             link_names += [hand.qualify(n) for n in self._models[h].dfs_links() if n in shaped]
-        self._fk_hands = [fk_table(env0.hands[h], f"{hand.side}/") for h, hand in enumerate(spec.hands)]
-        self._fk_obj = fk_table(env0.obj, "object/")
+        tables = [fk_table(env0.hands[h], f"{hand.side}/") for h, hand in enumerate(spec.hands)]
+        arts = [*env0.hands, env0.obj]
+        self._fk = FkForest([*tables, fk_table(env0.obj, "object/")], [art.dof for art in arts])
         self.hand_joint_names: tuple[str, ...] = self.joints.names
         self.actuated_joint_names: tuple[str, ...] = self.joints.actuated_names
         self.actuated_limits: np.ndarray = np.concatenate(limits, axis=0)
@@ -173,7 +181,6 @@ class SapienBackend(Lifecycle, AssistMixin):
                 env.hand_joints[h][k].set_drive_target for h in range(len(spec.hands)) for k in self._state_idx[h]
             ]
         self._steps = [env.scene.physx_system.step for env in self._envs]
-        self._link_plans: dict[tuple[str, ...], list[list[physx.PhysxArticulationLinkComponent]]] = {}
         self._layout()
 
     def _layout(self) -> None:
@@ -192,6 +199,7 @@ class SapienBackend(Lifecycle, AssistMixin):
         for art in [*env0.hands, env0.obj]:
             offsets.append(total)
             total += 13 + 4 * art.dof
+        self._art_cols = [(off, art.dof) for off, art in zip(offsets, [*env0.hands, env0.obj])]
         o, dofs = offsets[-1], [a.dof for a in env0.hands]
         self._q_cols = np.concatenate([off + 13 + idx for off, idx in zip(offsets, self._state_idx)])
         self._qd_cols = np.concatenate([off + 13 + d + idx for off, d, idx in zip(offsets, dofs, self._state_idx)])
@@ -200,6 +208,7 @@ class SapienBackend(Lifecycle, AssistMixin):
         self._p_cols = np.concatenate([np.arange(o + 4, o + 7), np.array([o + 13])] + [x[: len(x) // 2] for x in span])
         self._v_cols = np.concatenate([np.arange(o + 7, o + 13), np.array([o + 14])] + [x[len(x) // 2 :] for x in span])
         self._rows = np.zeros((self.num_envs, total))
+        self._row_fk: tuple[np.ndarray, np.ndarray] | None = None  # link poses of the rows (_rows_fk)
         self._com_off = np.array([env.obj.root.get_cmass_local_pose().p for env in self._envs], dtype=np.float64)
 
     def _read_rows(self, ids: list[int], packs: list[bytes] | None = None) -> None:
@@ -213,6 +222,7 @@ class SapienBackend(Lifecycle, AssistMixin):
         else:
             rows = np.stack([state_row(self._envs[i]) for i in ids])
         self._rows[ids] = rows
+        self._row_fk = None
 
     def _set_drives(self, env: SapienEnv) -> None:
         """Force-mode PD drives: the config's gains on actuated joints, the finger gains on mimic joints."""
@@ -403,41 +413,49 @@ class SapienBackend(Lifecycle, AssistMixin):
         """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
         self._check_open()
         names = tuple(names)
-        plan = self._link_plans.get(names)
-        if plan is None:
-            known = self._envs[0].links
-            for nm in names:
-                if nm not in known:
-                    raise KeyError(f"unknown link {nm!r}; known links: {sorted(known)}")
-            plan = [[env.links[nm] for nm in names] for env in self._envs]
-            if len(self._link_plans) < 64:
-                self._link_plans[names] = plan
-        k = len(names)
-        out = np.zeros((self.num_envs, k, 7))
-        live = [i for i, env in enumerate(self._envs) if env.written is None]
-        if live and k:
-            parts: list[np.ndarray] = []
-            for i in live:
-                for link in plan[i]:
-                    pose = link.entity_pose
-                    parts += (pose.p, pose.q)
-            out[live] = np.concatenate(parts).reshape(len(live), k, 7)
+        known = self._envs[0].links
+        for nm in names:
+            if nm not in known:
+                raise KeyError(f"unknown link {nm!r}; known links: {sorted(known)}")
+        cols = [self._fk.index[nm] for nm in names]
+        if self.num_envs >= FK_MIN_ENVS:
+            pos, quat = self._rows_fk()
+            pos, quat = pos[:, cols], quat[:, cols]
+        else:  # PhysX's float32 poses, a getter per link and env
+            pose = [link.entity_pose for env in self._envs for link in (env.links[nm] for nm in names)]
+            out = np.array([(*ps.p, *ps.q) for ps in pose], dtype=np.float64).reshape(self.num_envs, len(names), 7)
+            pos, quat = out[..., :3], out[..., 3:]
         for i, env in enumerate(self._envs):
             if env.written is not None:  # exact float64 poses of the state just written
-                fk = self._written_fk(env, env.written)
-                for c, nm in enumerate(names):
-                    out[i, c, :3], out[i, c, 3:] = fk[nm]
-        return out[..., :3], out[..., 3:]
+                wp, wq = self._written_fk(env, env.written)
+                pos[i], quat[i] = wp[0, cols], wq[0, cols]
+        return pos, quat
 
-    def _written_fk(self, env: SapienEnv, w: SimState) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Link poses of a written (not yet stepped) state, in float64 from its own numbers."""
-        out = fk(self._fk_obj, (w.object_pos[0], w.object_quat[0]), w.object_angle)
-        out["object/bottom"] = (w.object_pos[0].copy(), w.object_quat[0].copy())
-        for h, art in enumerate(env.hands):
-            q = np.zeros(self._dof[h])
-            q[self._state_idx[h]] = w.hand_qpos[0, self.joints.hand_full[h]]
-            out.update(fk(self._fk_hands[h], pose64(art.get_root_pose()), q))
-        return out
+    def _rows_fk(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every link's world position (N, L, 3) and wxyz (N, L, 4) (``FkForest.names`` order) in
+        float64 from the state rows' root poses and joint positions (PhysX's, float32): one batched
+        pass per state, for all envs."""
+        if self._row_fk is None:
+            r = self._rows
+            roots = np.stack([r[:, off : off + 7] for off, _ in self._art_cols], axis=1)  # wxyz, position
+            quat = roots[..., :4] / np.linalg.norm(roots[..., :4], axis=-1, keepdims=True)
+            q = np.concatenate([r[:, off + 13 : off + 13 + dof] for off, dof in self._art_cols], axis=1)
+            self._row_fk = self._fk.poses(roots[..., 4:], quat, q)
+        return self._row_fk
+
+    def _written_fk(self, env: SapienEnv, w: SimState) -> tuple[np.ndarray, np.ndarray]:
+        """Link poses (1, L, 3), (1, L, 4) of a written (not yet stepped) state, in float64 from its
+        own numbers (the object's root exactly as written)."""
+        roots = [pose64(art.get_root_pose()) for art in env.hands] + [(w.object_pos[0], w.object_quat[0])]
+        q = []
+        for h in range(len(env.hands)):
+            qh = np.zeros(self._dof[h])
+            qh[self._state_idx[h]] = w.hand_qpos[0, self.joints.hand_full[h]]
+            q.append(qh)
+        q.append(np.atleast_1d(w.object_angle[0]).astype(np.float64))
+        pos = np.stack([p for p, _ in roots])[None]
+        quat = np.stack([r for _, r in roots])[None]
+        return self._fk.poses(pos, quat, np.concatenate(q)[None])
 
     def contacts(self, targets: Sequence[str] | None = None) -> ContactReport:
         """Normal contact forces of the last substep per (env, row body, target), world frame: the
