@@ -104,7 +104,9 @@ _COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
 #: state rows, all envs in one batched pass (``_sapien_fk.FkForest``; it agrees with PhysX's float32
 #: link poses to ≤ 1.3e-7 m); below, one ``entity_pose`` getter per link and env. Measured
 #: (Allegro × box, 60 links, 2 cores): the batched pass 0.53 ms at 1 env, 2.8 ms at 64; the getters
-#: ~3.4 µs per link and env (36 links a step: 0.12 ms at 1 env, 7.8 ms at 64)
+#: ~3.4 µs per link and env (36 links a step: 0.12 ms at 1 env, 7.8 ms at 64). So the same env's
+#: link poses (and the keypoint and contact terms built on them) differ at the 1e-7 level between a
+#: batch below and one from this size on; envs within a batch stay independent either way.
 FK_MIN_ENVS = 8
 _COL_HAND = _COL["hand"]
 _ZERO3 = np.zeros(3, dtype=np.float32)
