@@ -420,17 +420,20 @@ class SapienBackend(Lifecycle, AssistMixin):
             if nm not in known:
                 raise KeyError(f"unknown link {nm!r}; known links: {sorted(known)}")
         cols = [self._fk.index[nm] for nm in names]
+        written = [i for i, env in enumerate(self._envs) if env.written is not None]
         if self.num_envs >= FK_MIN_ENVS:
             pos, quat = self._rows_fk()
             pos, quat = pos[:, cols], quat[:, cols]
-        else:  # PhysX's float32 poses, a getter per link and env
-            pose = [link.entity_pose for env in self._envs for link in (env.links[nm] for nm in names)]
-            out = np.array([(*ps.p, *ps.q) for ps in pose], dtype=np.float64).reshape(self.num_envs, len(names), 7)
-            pos, quat = out[..., :3], out[..., 3:]
-        for i, env in enumerate(self._envs):
-            if env.written is not None:  # exact float64 poses of the state just written
-                wp, wq = self._written_fk(env, env.written)
-                pos[i], quat[i] = wp[0, cols], wq[0, cols]
+        else:  # PhysX's float32 poses, a getter per link and stepped env
+            pos, quat = np.zeros((self.num_envs, len(names), 3)), np.zeros((self.num_envs, len(names), 4))
+            live = [i for i, env in enumerate(self._envs) if env.written is None]
+            if live and names:
+                pose = [self._envs[i].links[nm].entity_pose for i in live for nm in names]
+                out = np.array([(*ps.p, *ps.q) for ps in pose], dtype=np.float64).reshape(len(live), len(names), 7)
+                pos[live], quat[live] = out[..., :3], out[..., 3:]
+        if written:  # exact float64 poses of the states just written
+            wp, wq = self._written_fk(written)
+            pos[written], quat[written] = wp[:, cols], wq[:, cols]
         return pos, quat
 
     def _rows_fk(self) -> tuple[np.ndarray, np.ndarray]:
@@ -445,19 +448,23 @@ class SapienBackend(Lifecycle, AssistMixin):
             self._row_fk = self._fk.poses(roots[..., 4:], quat, q)
         return self._row_fk
 
-    def _written_fk(self, env: SapienEnv, w: SimState) -> tuple[np.ndarray, np.ndarray]:
-        """Link poses (1, L, 3), (1, L, 4) of a written (not yet stepped) state, in float64 from its
-        own numbers (the object's root exactly as written)."""
-        roots = [pose64(art.get_root_pose()) for art in env.hands] + [(w.object_pos[0], w.object_quat[0])]
-        q = []
-        for h in range(len(env.hands)):
-            qh = np.zeros(self._dof[h])
-            qh[self._state_idx[h]] = w.hand_qpos[0, self.joints.hand_full[h]]
-            q.append(qh)
-        q.append(np.atleast_1d(w.object_angle[0]).astype(np.float64))
-        pos = np.stack([p for p, _ in roots])[None]
-        quat = np.stack([r for _, r in roots])[None]
-        return self._fk.poses(pos, quat, np.concatenate(q)[None])
+    def _written_fk(self, ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Link poses (K, L, 3), (K, L, 4) of envs ``ids``' written (not yet stepped) states, in
+        float64 from their own numbers (each object's root exactly as written), in one batched pass."""
+        pos, quat, q = [], [], []
+        for i in ids:
+            env, w = self._envs[i], self._envs[i].written
+            assert w is not None
+            roots = [pose64(art.get_root_pose()) for art in env.hands] + [(w.object_pos[0], w.object_quat[0])]
+            pos.append(np.stack([p for p, _ in roots]))
+            quat.append(np.stack([r for _, r in roots]))
+            qs = []
+            for h in range(len(env.hands)):
+                qh = np.zeros(self._dof[h])
+                qh[self._state_idx[h]] = w.hand_qpos[0, self.joints.hand_full[h]]
+                qs.append(qh)
+            q.append(np.concatenate([*qs, np.atleast_1d(w.object_angle[0]).astype(np.float64)]))
+        return self._fk.poses(np.stack(pos), np.stack(quat), np.stack(q))
 
     def contacts(self, targets: Sequence[str] | None = None) -> ContactReport:
         """Normal contact forces of the last substep per (env, row body, target), world frame: the
