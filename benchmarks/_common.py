@@ -139,6 +139,35 @@ def peak_rss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2**20
 
 
+def peak_rss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
+    """Summed peak resident memory (``VmHWM``) of live processes ``pids`` (MB; 0 where unreadable),
+    e.g. a backend's worker processes (:attr:`eadex.backends.subproc.SubprocBackend.worker_pids`)."""
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                kb = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
+        except (OSError, StopIteration, ValueError, IndexError):
+            continue
+        total += kb / 1024.0
+    return total
+
+
+def worker_raw_step(inner: Any, substeps: int) -> None:
+    """One raw engine control step of a worker process's own backend ``inner`` (run there through
+    ``SubprocBackend.map_workers``; ``throughput._raw_steppers``' serial loop)."""
+    import throughput
+
+    throughput._raw_steppers(inner, substeps, threaded=False)["raw"]()
+
+
+def worker_raw_engine(inner: Any, substeps: int) -> str | None:
+    """What :func:`worker_raw_step` steps for a worker's backend ``inner`` (None: nothing known)."""
+    import throughput
+
+    return throughput._raw_steppers(inner, substeps, threaded=False).get("_engine")  # type: ignore[return-value]
+
+
 def current_rss_mb() -> float:
     """Current resident memory of this process (MB), from /proc when available, else the peak."""
     try:

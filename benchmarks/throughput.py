@@ -27,6 +27,13 @@ the ``env`` (and ``backend``) timing spent inside the engine's own step call (``
 the same physical state, so it is robust to other load on the machine. MuJoCo steps in a thread
 pool and is not clocked.
 
+``workers``: the processes the backend's envs are split over (``eadex.backends.make``'s default,
+:func:`eadex.backends.auto_workers`: PyBullet from 16 envs on, one per core;
+``eadex/backends/subproc.py``). Then raw = each worker stepping its own clients serially, one
+worker after another (the serial engine time of all envs, as for one process), the engine share
+is not clocked (the clock sees this process only), and peak RSS is this process's plus the sum
+of the workers' peaks.
+
 ``--compile-step`` builds the env with ``compile_step=True`` (its per-step tensor math through
 ``torch.compile``, :mod:`eadex.step_math`; compiled before the timing, ``build_s`` includes it);
 the ``step`` column says which. Run both to compare them on the same machine.
@@ -59,6 +66,7 @@ COLUMNS = (
     "device",
     "step",
     "num_envs",
+    "workers",
     "env_sps",
     "backend_sps",
     "raw_sps",
@@ -81,6 +89,7 @@ MD_HEADS = {
     "device": "device",
     "step": "env step",
     "num_envs": "envs",
+    "workers": "workers",
     "env_sps": "env steps/s",
     "backend_sps": "backend steps/s",
     "raw_sps": "raw steps/s",
@@ -164,6 +173,17 @@ def _raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, C
     MuJoCo's steps copies of its current MjData, ``threaded`` adds the thread-pool variant."""
     name = type(sim).__name__
     out: dict[str, Callable[[], None]] = {}
+    if name == "SubprocBackend":  # each worker steps its own clients serially, one worker after another
+        inner = sim.map_workers(C.worker_raw_engine, substeps)[0]
+        if inner is None:
+            return out
+
+        def workers_in_turn() -> None:
+            sim.map_workers(C.worker_raw_step, substeps, sequential=True)
+
+        out["raw"] = workers_in_turn
+        out["_engine"] = f"{inner}, in each of {sim.workers} worker processes in turn"  # type: ignore[assignment]
+        return out
     if name == "MujocoBackend":
         import mujoco
 
@@ -294,6 +314,7 @@ def measure(
     torch.set_num_threads(1)
     demo = C.load_demo(hand, obj, demo_kind)
     rss0 = C.current_rss_mb()
+    worker_peak = 0.0
     clock = EngineClock(backend)
     t0 = time.perf_counter()
     env = EaDexEnv(
@@ -307,6 +328,8 @@ def measure(
         env.step(zeros)  # a compiled step compiles here
         row["build_s"] = time.perf_counter() - t0
         sim = env.sim
+        workers = tuple(getattr(sim, "worker_pids", ()))
+        row["workers"] = len(workers) or 1
         raw = _raw_steppers(sim, env.spec.substeps)
         row["raw_engine"] = raw.pop("_engine", "not reachable")  # type: ignore[arg-type]
 
@@ -323,7 +346,8 @@ def measure(
                 env.reset()
                 if key == "backend":
                     sim.set_joint_targets(np.array(env._last_targets))
-                in_situ = clock if clock.active and key in ("env", "backend") else None
+                # the clock sees this process only: a backend stepping in worker processes is not clocked
+                in_situ = clock if clock.active and key in ("env", "backend") and not workers else None
                 dt, n, engine_s = timed(fn, min_time / rounds, clock=in_situ)
                 if num_envs * n / dt > best.get(key, 0.0):
                     best[key] = num_envs * n / dt
@@ -332,10 +356,11 @@ def measure(
         for key, v in best.items():
             row[f"{key}_sps"] = v
         row["rss_mb"] = C.current_rss_mb() - rss0
+        worker_peak = C.peak_rss_of_mb(workers)
     finally:
         env.close()
         clock.remove()
-    row["peak_rss_mb"] = C.peak_rss_mb()
+    row["peak_rss_mb"] = C.peak_rss_mb() + worker_peak  # this process and its backend's workers
     raw_sps = row.get("raw_sps")
     if raw_sps:
         row["env_over_raw"] = row["env_sps"] / raw_sps

@@ -108,6 +108,8 @@ class EaDexEnv:
         compile_step: run the step's tensor math (:meth:`eadex.step_math.StepMath.post_step`)
             through ``torch.compile``: several times less env overhead per step, ~20 s of
             compilation when the process first builds an env of this shape; needs a C++ compiler.
+        sim_workers: processes the backend's envs are split over (:func:`eadex.backends.make`);
+            None = :func:`eadex.backends.auto_workers` (PyBullet: one per core from 16 envs on).
     """
 
     @_plain_tensors
@@ -124,6 +126,7 @@ class EaDexEnv:
         torch_threads: int | None = 1,
         autoreset: bool = True,
         compile_step: bool = False,
+        sim_workers: int | None = None,
     ) -> None:
         if mode not in ("train", "replay"):
             raise ValueError(f"mode must be 'train' or 'replay', got {mode!r}")
@@ -137,7 +140,7 @@ class EaDexEnv:
         self.spec: SceneSpec = make_scene(
             hand, object, timestep=self.cfg.timestep, substeps=self.cfg.substeps, seed=seed
         )
-        self.sim: SimBackend = backends.make(backend, self.spec, num_envs)
+        self.sim: SimBackend = backends.make(backend, self.spec, num_envs, workers=sim_workers)
         self.view = device_view(self.sim)  # the per-step tensor interface (eadex.backends.device_view)
         #: where every per-step tensor lives (the backend's device)
         self.device: torch.device = self.view.device

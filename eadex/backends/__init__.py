@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 from typing import Any
 
 from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimBackend, SimState
@@ -42,11 +43,42 @@ def available() -> tuple[str, ...]:
     return tuple(out)
 
 
-def make(name: str, spec: SceneSpec, num_envs: int = 1, **kwargs: Any) -> SimBackend:
-    """Build backend ``name`` for ``spec`` with ``num_envs`` environments."""
+#: fewest envs per worker process when ``make`` splits a GIL-bound backend's envs over processes
+ENVS_PER_WORKER = 8
+
+
+def auto_workers(name: str, num_envs: int) -> int:
+    """Worker processes ``make`` uses by default: 1 (in-process) unless the backend class says its
+    engine holds the GIL (``GIL_BOUND``); then one per usable core, at most one per
+    :data:`ENVS_PER_WORKER` envs."""
+    if not getattr(backend_class(name), "GIL_BOUND", False):
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(cores, num_envs // ENVS_PER_WORKER))
+
+
+def make(name: str, spec: SceneSpec, num_envs: int = 1, workers: int | None = None, **kwargs: Any) -> SimBackend:
+    """Build backend ``name`` for ``spec`` with ``num_envs`` environments, in this process or, with
+    ``workers`` > 1 (default :func:`auto_workers`), split over that many worker processes
+    (:class:`~eadex.backends.subproc.SubprocBackend`). ``kwargs`` go to the backend's constructor."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    k = auto_workers(name, num_envs) if workers is None else int(workers)
+    if k > 1:
+        from eadex.backends.subproc import SubprocBackend
+
+        return SubprocBackend(name, spec, num_envs, workers=k, **kwargs)
     return backend_class(name)(spec, num_envs, **kwargs)
 
 
-__all__ = ["CONTACT_TARGETS", "ContactReport", "SimBackend", "SimState", "available", "make", "names"]
+__all__ = [
+    "CONTACT_TARGETS",
+    "ENVS_PER_WORKER",
+    "ContactReport",
+    "SimBackend",
+    "SimState",
+    "auto_workers",
+    "available",
+    "make",
+    "names",
+]

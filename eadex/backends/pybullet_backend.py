@@ -11,6 +11,8 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
   way; but a shared client couples the envs (Bullet solves all islands together with one
   residual; perturbing env 0 moved env 1's object by 0.9 mm within 100 steps), a NaN in one env
   poisons all, and a diverged env could not be rebuilt alone. Envs stay independent here.
+  PyBullet holds the GIL in every call, so threads cannot step clients in parallel; from 16
+  envs ``eadex.backends.make`` splits the envs over worker processes instead (``subproc``).
 * Hands: ``loadURDF(useFixedBase=True)`` at the world origin with ``URDF_USE_SELF_COLLISION |
   ..._EXCLUDE_PARENT`` (parent/child pairs filtered as in MuJoCo) and ``URDF_USE_INERTIA_FROM_FILE``;
   then ``setCollisionFilterPair`` switches off same-group and finger-vs-palm pairs (every pair of a
@@ -125,6 +127,10 @@ class PybulletBackend(Lifecycle, AssistMixin):
         spec: the scene.
         num_envs: number of environments (one DIRECT client each).
     """
+
+    #: ``stepSimulation`` and the PD's queries hold the GIL: ``eadex.backends.make`` splits many
+    #: envs over worker processes (``eadex/backends/subproc.py``)
+    GIL_BOUND = True
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
         if num_envs < 1:

@@ -115,6 +115,11 @@ _ZERO3 = np.zeros(3, dtype=np.float32)
 class SapienBackend(Lifecycle, AssistMixin):
     """Batched SAPIEN 3 scene for one :class:`SceneSpec` (see module docstring)."""
 
+    #: PhysX's CPU step is called with the GIL held: ``eadex.backends.make`` splits many envs over
+    #: worker processes (``eadex/backends/subproc.py``); each gets >= ENVS_PER_WORKER (8) envs, so
+    #: its link poses come from the same path (``FK_MIN_ENVS``) as in one process
+    GIL_BOUND = True
+
     def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")

@@ -1,0 +1,329 @@
+"""Envs split over worker processes: :class:`SubprocBackend` runs one backend of a named kind in
+each of ``workers`` child processes, each owning a contiguous share of the envs, behind the same
+:class:`~eadex.backends.base.SimBackend` protocol.
+
+Why: PyBullet's ``stepSimulation`` and the queries of its stable PD hold the GIL, so threads
+step its clients no faster than one (measured: 8 envs, 2 threads 0.47 s vs serial 0.22–0.57 s for
+20 control steps). Processes do: on this 2-core machine the backend steps 64 envs ~1.9× as fast
+as in one process (``benchmarks/throughput.py``). MuJoCo needs none of this: ``mj_step``
+releases the GIL and its backend steps in a thread pool.
+
+How: every call is sent to the workers owning the envs concerned before any reply is read, so
+they compute concurrently, and the replies are joined in env order. Env ``i`` lives in worker
+``w`` with ``bounds[w] <= i < bounds[w + 1]`` (``bounds = linspace(0, num_envs, workers + 1)``).
+Arguments are validated here, against the whole batch, so errors name the caller's shapes; what
+only the inner backend can check (finite values, unit quaternions) is raised there and
+re-raised here with its type and message. Each env is the same independent simulation as in one
+process, so states, poses and contacts are bit-identical to the in-process backend
+(``tests/test_subproc_backend.py``).
+
+The workers are fresh interpreters (``python -m eadex.backends.subproc FD``) talking over a
+private socket pair: no fork of a process whose threads (torch's, MuJoCo's pool) may hold locks,
+and no re-import of the caller's ``__main__``. Messages are pickles between this process and its
+own children, never read from a file. A worker that dies makes the next call raise
+RuntimeError naming it and its exit code; a worker sees EOF and exits when this process dies.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from eadex.backends.base import (
+    AssistGains,
+    ContactReport,
+    SimState,
+    check_array,
+    checked_state,
+    resolve_env_ids,
+)
+from eadex.scene import SceneSpec
+
+#: seconds a reply may take before the worker is declared hung (a control step takes milliseconds)
+REPLY_TIMEOUT_S = 600.0
+
+
+def _concat_states(parts: Sequence[SimState]) -> SimState:
+    """The states of consecutive env blocks as one batch."""
+    return SimState(**{k: np.concatenate([getattr(s, k) for s in parts]) for k in vars(parts[0])})
+
+
+class SubprocBackend:
+    """Backend ``backend`` (a name of :func:`eadex.backends.make`) with ``num_envs`` envs split
+    over ``workers`` processes (module docstring); ``workers`` is clipped to ``num_envs``.
+    ``kwargs`` go to every worker's backend constructor."""
+
+    def __init__(self, backend: str, spec: SceneSpec, num_envs: int = 1, workers: int = 2, **kwargs: Any) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.spec = spec
+        self.num_envs = int(num_envs)
+        self.backend_name = backend
+        k = min(int(workers), self.num_envs)
+        self._bounds = np.linspace(0, self.num_envs, k + 1).astype(np.int64)
+        self._conns: list[Connection] = []
+        self._procs: list[subprocess.Popen[bytes]] = []
+        self._closed = False
+        try:
+            for w in range(k):
+                self._spawn(backend, spec, int(self._bounds[w + 1] - self._bounds[w]), kwargs)
+            replies = [self._reply(w, "build") for w in range(k)]  # the workers build concurrently
+            for ok, value in replies:
+                if not ok:
+                    raise value
+        except BaseException:
+            self._kill()
+            raise
+        info = [value for _, value in replies]
+        first = info[0]
+        self.hand_joint_names: tuple[str, ...] = first["hand_joint_names"]
+        self.actuated_joint_names: tuple[str, ...] = first["actuated_joint_names"]
+        self.actuated_limits: np.ndarray = first["actuated_limits"]
+        self.hand_link_names: tuple[str, ...] = first["hand_link_names"]
+
+    # ------------------------------------------------------------------ workers
+    def _spawn(self, backend: str, spec: SceneSpec, n: int, kwargs: dict[str, Any]) -> None:
+        ours, theirs = socket.socketpair()
+        try:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "eadex.backends.subproc", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                env={**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)},
+            )
+        finally:
+            theirs.close()
+        conn = Connection(ours.detach())
+        self._conns.append(conn)
+        self._procs.append(proc)
+        conn.send((backend, spec, n, kwargs))
+
+    @property
+    def workers(self) -> int:
+        """Number of worker processes."""
+        return len(self._procs)
+
+    @property
+    def worker_pids(self) -> tuple[int, ...]:
+        """Process ids of the workers (e.g. to read their memory use)."""
+        return tuple(p.pid for p in self._procs)
+
+    def _reply(self, w: int, what: str) -> tuple[bool, Any]:
+        """Worker ``w``'s reply to its last request: (True, value) or (False, its exception); a
+        dead, hung or disconnected worker ends every worker and raises RuntimeError."""
+        try:
+            return self._receive(w, what)
+        except RuntimeError:
+            self._kill()
+            raise
+
+    def _receive(self, w: int, what: str) -> tuple[bool, Any]:
+        conn, proc = self._conns[w], self._procs[w]
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
+        while not conn.poll(0.5):
+            if proc.poll() is not None:
+                raise RuntimeError(
+                    f"{self.backend_name} worker {w} (pid {proc.pid}) died (exit code {proc.returncode}) during {what}"
+                )
+            if time.monotonic() > deadline:
+                raise RuntimeError(
+                    f"{self.backend_name} worker {w} (pid {proc.pid}): no reply to {what} in {REPLY_TIMEOUT_S:.0f} s"
+                )
+        try:
+            ok, value = conn.recv()
+        except (EOFError, OSError) as e:
+            raise RuntimeError(
+                f"{self.backend_name} worker {w} (pid {proc.pid}) closed its connection during {what}"
+            ) from e
+        return bool(ok), value
+
+    def _call(self, method: str, per_worker: dict[int, tuple[Any, ...]]) -> list[Any]:
+        """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker order."""
+        if self._closed:
+            raise RuntimeError(f"{type(self).__name__} is closed")
+        for w, args in per_worker.items():
+            try:
+                self._conns[w].send((method, args))
+            except OSError as e:
+                raise RuntimeError(f"{self.backend_name} worker {w} is gone (sending {method})") from e
+        replies = [self._reply(w, method) for w in per_worker]  # every reply read: the next call starts in step
+        for ok, value in replies:
+            if not ok:
+                raise value
+        return [value for _, value in replies]
+
+    def _all(self, method: str, *args: Any) -> list[Any]:
+        return self._call(method, {w: args for w in range(self.workers)})
+
+    def _scatter(self, method: str, ids: np.ndarray, *batched: Any) -> None:
+        """``method(*rows of each batched arg, local env ids)`` in each worker owning some of ``ids``
+        (row ``r`` of a batched arg — an array or anything with ``select`` — belongs to env ``ids[r]``)."""
+        owner = np.searchsorted(self._bounds, ids, side="right") - 1
+        calls = {}
+        for w in range(self.workers):
+            rows = np.flatnonzero(owner == w)
+            if len(rows):
+                part = tuple(x.select(rows) if hasattr(x, "select") else x[rows] for x in batched)
+                calls[w] = (*part, ids[rows] - self._bounds[w])
+        self._call(method, calls)
+
+    def map_workers(self, fn: Callable[..., Any], *args: Any, sequential: bool = False) -> list[Any]:
+        """``fn(inner_backend, *args)`` in every worker (``fn`` importable there by reference, e.g. a
+        module-level function), concurrently or, ``sequential``, one worker after another; the
+        results in worker order. For diagnostics and benchmarks (it bypasses the protocol)."""
+        if not sequential:
+            return self._all("__map__", fn, *args)
+        return [self._call("__map__", {w: (fn, *args)})[0] for w in range(self.workers)]
+
+    # ------------------------------------------------------------------ protocol
+    def get_state(self) -> SimState:
+        """Current state of every env (copies)."""
+        return _concat_states(self._all("get_state"))
+
+    def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
+        """Write ``state`` into ``env_ids`` (all by default); see the inner backend."""
+        self._check_open()
+        ids = resolve_env_ids(env_ids, self.num_envs)
+        st = checked_state(state, len(ids), len(self.hand_joint_names))
+        self._scatter("set_state", ids, st)
+
+    def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """PD position targets (N, A) for the actuated joints."""
+        self._check_open()
+        ids = resolve_env_ids(env_ids, self.num_envs)
+        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        self._scatter("set_joint_targets", ids, t)
+
+    def step(self) -> np.ndarray:
+        """One control step in every worker at once; (N,) diverged mask."""
+        return np.concatenate(self._all("step"))
+
+    def link_poses(self, names: tuple[str, ...] | list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of named links: positions (N, K, 3), wxyz (N, K, 4)."""
+        parts = self._all("link_poses", list(names))
+        return np.concatenate([p for p, _ in parts]), np.concatenate([q for _, q in parts])
+
+    def contacts(self, targets: Sequence[str] | None = None) -> ContactReport:
+        """Contact forces of every env (see the inner backend and :class:`ContactReport`)."""
+        parts = self._all("contacts", None if targets is None else list(targets))
+        return ContactReport(
+            bodies=parts[0].bodies,
+            targets=parts[0].targets,
+            force=np.concatenate([r.force for r in parts]),
+            position=np.concatenate([r.position for r in parts]),
+        )
+
+    def set_object_assist_target(
+        self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> None:
+        """Object-assistance target for ``env_ids`` (see the protocol)."""
+        self._check_open()
+        ids = resolve_env_ids(env_ids, self.num_envs)
+        k = len(ids)
+        p3 = check_array("assist target pos", pos, (k, 3), finite=True)  # the in-process checks' names
+        q4 = check_array("assist target quat", quat, (k, 4), finite=True)
+        a = check_array("assist target angle", angle, (k,), finite=True)
+        self._scatter("set_object_assist_target", ids, p3, q4, a)
+
+    def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
+        """Object-assistance gains for ``env_ids`` (see the protocol)."""
+        self._check_open()
+        ids = resolve_env_ids(env_ids, self.num_envs)
+        if not isinstance(gains, AssistGains):
+            raise TypeError(f"gains must be an AssistGains, got {type(gains).__name__}")
+        if gains.num_envs != len(ids):
+            raise ValueError(f"gains: {gains.num_envs} rows for {len(ids)} envs")
+        self._scatter("set_object_assist_gains", ids, gains)
+
+    def seed(self, seed: int) -> None:
+        """Reseed every worker's backend generator with ``seed``."""
+        self._all("seed", int(seed))
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"{type(self).__name__} is closed")
+
+    # ------------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        """Close every worker's backend and end the workers; further calls raise RuntimeError."""
+        if self._closed:
+            return
+        try:
+            self._all("close")
+        except RuntimeError:
+            pass  # a dead worker has nothing left to close
+        finally:
+            self._closed = True
+            self._kill()
+
+    def _kill(self) -> None:
+        for conn in self._conns:
+            conn.close()
+        for proc in self._procs:
+            try:
+                proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        self._closed = True
+
+    def __del__(self) -> None:
+        if not getattr(self, "_closed", True):
+            try:
+                self.close()
+            except Exception:  # interpreter shutdown: the workers exit on EOF anyway
+                pass
+
+
+# ---------------------------------------------------------------------- worker side
+def _error(e: BaseException) -> BaseException:
+    """``e`` if it pickles (so the caller re-raises the same type), else a RuntimeError with its text."""
+    try:
+        pickle.dumps(e)
+        return e
+    except Exception:
+        return RuntimeError(f"{type(e).__name__}: {e}")
+
+
+def serve(conn: Connection) -> None:
+    """Worker loop: build the backend named in the first message, then answer calls until ``close``."""
+    from eadex.backends import make
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
+    backend, spec, n, kwargs = conn.recv()
+    try:
+        sim: Any = make(backend, spec, n, workers=1, **kwargs)
+    except Exception as e:
+        conn.send((False, _error(e)))
+        return
+    names = ("hand_joint_names", "actuated_joint_names", "actuated_limits", "hand_link_names")
+    conn.send((True, {k: getattr(sim, k) for k in names}))
+    while True:
+        try:
+            method, args = conn.recv()
+        except EOFError:  # the owner is gone
+            sim.close()
+            return
+        try:
+            out = args[0](sim, *args[1:]) if method == "__map__" else getattr(sim, method)(*args)
+        except Exception as e:
+            conn.send((False, _error(e)))
+            continue
+        conn.send((True, out))
+        if method == "close":
+            return
+
+
+if __name__ == "__main__":
+    serve(Connection(int(sys.argv[1])))

@@ -1,0 +1,129 @@
+"""SubprocBackend: envs split over worker processes behave exactly like one process.
+
+The identity test drives every protocol method (targets, steps, a state write and assistance
+across both workers, link poses, contacts, the divergence mask) on the split backend and on the
+in-process backend side by side and asserts bit-equal results: each env is the same independent
+simulation, so the in-process backend's contract suite carries over. The other tests cover what
+only the split adds: errors re-raised with the caller's shapes and the workers kept in step, a
+dead worker, close, and ``make``'s choice of workers.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+from backend_helpers import require_backend, scene
+
+from eadex.backends import ENVS_PER_WORKER, auto_workers, backend_class, make
+from eadex.backends.base import AssistGains, SimBackend
+from eadex.backends.subproc import SubprocBackend
+
+
+def _same_run(a: SimBackend, b: SimBackend, steps: int = 24) -> None:
+    rng = np.random.default_rng(7)
+    lim = a.actuated_limits
+    n = a.num_envs
+    gains = AssistGains.zeros(n)
+    gains.kp[1:3], gains.kv[1:3], gains.limit[1:3] = 200.0, 5.0, 50.0  # env 1 in worker 0, env 2 in worker 1
+    for k in range(steps):
+        targets = rng.uniform(lim[:, 0], lim[:, 1], size=(n, len(lim)))
+        for sim in (a, b):
+            sim.set_joint_targets(targets)
+        if k == 8:  # a state write and assistance spanning both workers, rows out of env order
+            ids = np.array([4, 0, 2])
+            state = a.get_state().select(np.array([1, 3, 4]))
+            s0 = a.get_state()
+            for sim in (a, b):
+                sim.set_state(state, ids)
+                sim.set_object_assist_target(
+                    s0.object_pos[:3] + 0.01, s0.object_quat[:3], s0.object_angle[:3] + 0.2, [1, 2, 3]
+                )
+                sim.set_object_assist_gains(gains)
+        np.testing.assert_array_equal(a.step(), b.step())
+    sa, sb = a.get_state(), b.get_state()
+    for field in vars(sa):
+        np.testing.assert_array_equal(getattr(sa, field), getattr(sb, field), err_msg=field)
+    names = ["object/top", a.hand_link_names[5]]
+    for x, y in zip(a.link_poses(names), b.link_poses(names)):
+        np.testing.assert_array_equal(x, y)
+    ca, cb = a.contacts(), b.contacts()
+    assert ca.bodies == cb.bodies and ca.targets == cb.targets
+    assert np.abs(ca.force).sum() > 0  # the run made contact: the comparison below means something
+    np.testing.assert_array_equal(ca.force, cb.force)
+    np.testing.assert_array_equal(ca.position, cb.position)
+
+
+@pytest.mark.parametrize("name", ["pybullet", "sapien"])
+def test_split_envs_are_bit_identical_to_one_process(name: str) -> None:
+    require_backend(name)
+    spec = scene()
+    one = backend_class(name)(spec, 5)
+    split = SubprocBackend(name, spec, 5, workers=2)  # 2 + 3 envs
+    try:
+        assert split.workers == 2 and split.num_envs == 5
+        assert split.hand_joint_names == one.hand_joint_names
+        np.testing.assert_array_equal(split.actuated_limits, one.actuated_limits)
+        _same_run(one, split)
+    finally:
+        one.close()
+        split.close()
+
+
+def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
+    require_backend("pybullet")
+    b = SubprocBackend("pybullet", scene(), 3, workers=2)
+    try:
+        with pytest.raises(ValueError, match=r"targets: expected shape \(3, 44\), got \(2, 44\)"):
+            b.set_joint_targets(np.zeros((2, 44)))
+        with pytest.raises(KeyError, match="unknown link 'nope'"):  # raised in both workers, re-raised here
+            b.link_poses(["nope"])
+        bad = b.get_state()
+        bad.object_quat[1] = 0.0
+        with pytest.raises(ValueError, match="object_quat"):  # only worker 0 sees env 1
+            b.set_state(bad)
+        with pytest.raises(IndexError):
+            b.set_joint_targets(np.zeros((1, 44)), [3])
+        assert b.step().shape == (3,)  # every reply was read: the next calls line up
+        assert b.get_state().hand_qpos.shape == (3, len(b.hand_joint_names))
+    finally:
+        b.close()
+
+
+def test_dead_worker_raises_and_ends_the_others() -> None:
+    require_backend("pybullet")
+    b = SubprocBackend("pybullet", scene(), 2, workers=2)
+    pids = b.worker_pids
+    os.kill(pids[0], signal.SIGKILL)
+    with pytest.raises(RuntimeError, match=r"worker 0 .* (died|closed)"):
+        b.step()
+    with pytest.raises(RuntimeError, match="closed"):
+        b.get_state()
+    assert all(p.poll() is not None for p in b._procs)  # the surviving worker was ended too
+    b.close()  # a no-op after the failure
+
+
+def test_close_ends_the_workers() -> None:
+    require_backend("pybullet")
+    b = SubprocBackend("pybullet", scene(), 2, workers=2)
+    b.close()
+    assert [p.returncode for p in b._procs] == [0, 0]
+    with pytest.raises(RuntimeError, match="closed"):
+        b.step()
+
+
+def test_make_splits_only_gil_bound_backends() -> None:
+    require_backend("pybullet")
+    cores = len(os.sched_getaffinity(0))
+    assert auto_workers("mujoco", 64) == 1  # mj_step releases the GIL: threads
+    assert auto_workers("pybullet", ENVS_PER_WORKER - 1) == 1
+    assert auto_workers("pybullet", 64) == max(1, min(cores, 64 // ENVS_PER_WORKER))
+    b = make("pybullet", scene(), 2, workers=1)
+    try:
+        assert type(b).__name__ == "PybulletBackend"
+    finally:
+        b.close()
+    with pytest.raises(ValueError, match="workers"):
+        SubprocBackend("pybullet", scene(), 2, workers=0)
