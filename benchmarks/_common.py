@@ -153,21 +153,6 @@ def peak_rss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
     return total
 
 
-def worker_raw_step(inner: Any, substeps: int) -> None:
-    """One raw engine control step of a worker process's own backend ``inner`` (run there through
-    ``SubprocBackend.map_workers``; ``throughput._raw_steppers``' serial loop)."""
-    import throughput
-
-    throughput._raw_steppers(inner, substeps, threaded=False)["raw"]()
-
-
-def worker_raw_engine(inner: Any, substeps: int) -> str | None:
-    """What :func:`worker_raw_step` steps for a worker's backend ``inner`` (None: nothing known)."""
-    import throughput
-
-    return throughput._raw_steppers(inner, substeps, threaded=False).get("_engine")  # type: ignore[return-value]
-
-
 def current_rss_mb() -> float:
     """Current resident memory of this process (MB), from /proc when available, else the peak."""
     try:

@@ -32,6 +32,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
+import _raw as R  # noqa: E402
 import throughput as T  # noqa: E402
 
 COLUMNS = (
@@ -81,7 +82,7 @@ def measure(backend: str, steps: int = 200) -> dict[str, Any]:
         env_us = _best(lambda: env.step(a), steps)
         compiled_us = _best(lambda: fast.step(a), steps)
         backend_us = _best(env.sim.step, steps)
-        raw = T._raw_steppers(env.sim, env.spec.substeps)["raw"]
+        raw = R.raw_steppers(env.sim, env.spec.substeps)["raw"]
         raw_us = _best(raw, steps)
     finally:
         env.close()

@@ -48,18 +48,16 @@ Steps/s counts env control steps (``num_envs`` × steps / s). Writes ``throughpu
 from __future__ import annotations
 
 import argparse
-import copy
-import os
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
+import _raw as R  # noqa: E402
 
 COLUMNS = (
     "backend",
@@ -168,104 +166,6 @@ def timed(
             clock.on = False
 
 
-def _raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, Callable[[], None]]:
-    """Raw engine step closures for the backend object ``sim`` (empty when its internals are unknown);
-    MuJoCo's steps copies of its current MjData, ``threaded`` adds the thread-pool variant."""
-    name = type(sim).__name__
-    out: dict[str, Callable[[], None]] = {}
-    if name == "SubprocBackend":  # each worker steps its own clients serially, one worker after another
-        inner = sim.map_workers(C.worker_raw_engine, substeps)[0]
-        if inner is None:
-            return out
-
-        def workers_in_turn() -> None:
-            sim.map_workers(C.worker_raw_step, substeps, sequential=True)
-
-        out["raw"] = workers_in_turn
-        out["_engine"] = f"{inner}, in each of {sim.workers} worker processes in turn"  # type: ignore[assignment]
-        return out
-    if name == "MujocoBackend":
-        import mujoco
-
-        model = sim.model
-        datas = [copy.deepcopy(sim.mj_data(i)) for i in range(sim.num_envs)]
-
-        def serial() -> None:
-            for d in datas:
-                for _ in range(substeps):
-                    mujoco.mj_step(model, d)
-
-        out["raw"] = serial
-        nthreads = max(1, min(os.cpu_count() or 1, len(datas)))
-        if nthreads > 1 and threaded:
-            pool = ThreadPoolExecutor(nthreads)
-            bounds = [len(datas) * i // nthreads for i in range(nthreads + 1)]
-            chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(nthreads)]
-
-            def chunk(ds: list[Any]) -> None:
-                for d in ds:
-                    for _ in range(substeps):
-                        mujoco.mj_step(model, d)
-
-            def threaded() -> None:
-                list(pool.map(chunk, chunks))
-
-            out["raw_threaded"] = threaded
-        out["_engine"] = f"mj_step x{substeps} (serial / {nthreads} threads)"  # type: ignore[assignment]
-    elif name == "PybulletBackend":
-        import pybullet as p
-
-        clients = list(sim.client_ids)
-
-        def pb() -> None:
-            for c in clients:
-                for _ in range(substeps):
-                    p.stepSimulation(physicsClientId=c)
-
-        out["raw"] = pb
-        out["_engine"] = f"stepSimulation x{substeps} per client"  # type: ignore[assignment]
-    elif name == "MujocoWarpBackend":
-        import mujoco_warp as mjw
-        import warp as wp
-
-        m, d, dev = sim.warp_model, sim.warp_data, sim.wp_device
-
-        def warp_steps() -> None:
-            for _ in range(substeps):
-                mjw.step(m, d)
-
-        graph: list[Any] = []
-        if dev.is_cuda:  # like the backend: modules loaded by one eager call, then a captured graph
-            with wp.ScopedDevice(dev):
-                warp_steps()
-                with wp.ScopedCapture(device=dev) as cap:
-                    warp_steps()
-            graph.append(cap.graph)
-
-        def mjwarp() -> None:
-            with wp.ScopedDevice(dev):
-                if graph:
-                    wp.capture_launch(graph[0])
-                else:
-                    warp_steps()
-            wp.synchronize_device(dev)
-
-        out["raw"] = mjwarp
-        how = "CUDA graph" if graph else "eager"
-        out["_engine"] = f"mujoco_warp.step x{substeps}, all worlds ({dev}, {how})"  # type: ignore[assignment]
-    elif name == "SapienBackend":
-        scenes = list(sim.scenes)
-
-        def sp() -> None:
-            for s in scenes:
-                for _ in range(substeps):
-                    s.step()
-
-        out["raw"] = sp
-        out["_engine"] = f"scene.step() x{substeps} per scene"  # type: ignore[assignment]
-    return out
-
-
 def machine_info() -> dict[str, Any]:
     """``_common.machine_info`` plus the MuJoCo Warp stack and the CUDA devices Warp sees."""
     from importlib import metadata
@@ -330,7 +230,7 @@ def measure(
         sim = env.sim
         workers = tuple(getattr(sim, "worker_pids", ()))
         row["workers"] = len(workers) or 1
-        raw = _raw_steppers(sim, env.spec.substeps)
+        raw = R.raw_steppers(sim, env.spec.substeps)
         row["raw_engine"] = raw.pop("_engine", "not reachable")  # type: ignore[arg-type]
 
         def env_step() -> None:

@@ -45,6 +45,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _common as C  # noqa: E402
+import _raw as R  # noqa: E402
 import throughput as T  # noqa: E402
 
 COLUMNS = (
@@ -99,7 +100,7 @@ def measure(
                     # (MuJoCo: copies of its MjData): both see the same machine load and contacts
                     sim = tr.env.sim
                     saved = None if type(sim).__name__ == "MujocoBackend" else sim.get_state()
-                    raw = T._raw_steppers(sim, tr.env.spec.substeps, threaded=False)["raw"]
+                    raw = R.raw_steppers(sim, tr.env.spec.substeps, threaded=False)["raw"]
                     t, k, _ = T.timed(raw, max(0.2, it_wall / 2), warmup=0)
                     if saved is not None:  # raw stepped the backend's own clients / worlds: put them back
                         sim.set_state(saved)

@@ -61,7 +61,7 @@ def test_split_envs_are_bit_identical_to_one_process(name: str) -> None:
     require_backend(name)
     spec = scene()
     one = backend_class(name)(spec, 5)
-    split = SubprocBackend(name, spec, 5, workers=2)  # 2 + 3 envs
+    split = SubprocBackend(backend_class(name), spec, 5, workers=2)  # 2 + 3 envs
     try:
         assert split.workers == 2 and split.num_envs == 5
         assert split.hand_joint_names == one.hand_joint_names
@@ -74,7 +74,7 @@ def test_split_envs_are_bit_identical_to_one_process(name: str) -> None:
 
 def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
     require_backend("pybullet")
-    b = SubprocBackend("pybullet", scene(), 3, workers=2)
+    b = SubprocBackend(backend_class("pybullet"), scene(), 3, workers=2)
     try:
         with pytest.raises(ValueError, match=r"targets: expected shape \(3, 44\), got \(2, 44\)"):
             b.set_joint_targets(np.zeros((2, 44)))
@@ -94,7 +94,7 @@ def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
 
 def test_dead_worker_raises_and_ends_the_others() -> None:
     require_backend("pybullet")
-    b = SubprocBackend("pybullet", scene(), 2, workers=2)
+    b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2)
     pids = b.worker_pids
     os.kill(pids[0], signal.SIGKILL)
     with pytest.raises(RuntimeError, match=r"worker 0 .* (died|closed)"):
@@ -107,7 +107,7 @@ def test_dead_worker_raises_and_ends_the_others() -> None:
 
 def test_close_ends_the_workers() -> None:
     require_backend("pybullet")
-    b = SubprocBackend("pybullet", scene(), 2, workers=2)
+    b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2)
     b.close()
     assert [p.returncode for p in b._procs] == [0, 0]
     with pytest.raises(RuntimeError, match="closed"):
@@ -126,4 +126,4 @@ def test_make_splits_only_gil_bound_backends() -> None:
     finally:
         b.close()
     with pytest.raises(ValueError, match="workers"):
-        SubprocBackend("pybullet", scene(), 2, workers=0)
+        SubprocBackend(backend_class("pybullet"), scene(), 2, workers=0)

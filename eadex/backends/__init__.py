@@ -67,7 +67,7 @@ def make(name: str, spec: SceneSpec, num_envs: int = 1, workers: int | None = No
     if k > 1:
         from eadex.backends.subproc import SubprocBackend
 
-        return SubprocBackend(name, spec, num_envs, workers=k, **kwargs)
+        return SubprocBackend(backend_class(name), spec, num_envs, workers=k, **kwargs)
     return backend_class(name)(spec, num_envs, **kwargs)
 
 

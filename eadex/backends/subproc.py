@@ -59,18 +59,19 @@ def _concat_states(parts: Sequence[SimState]) -> SimState:
 
 
 class SubprocBackend:
-    """Backend ``backend`` (a name of :func:`eadex.backends.make`) with ``num_envs`` envs split
-    over ``workers`` processes (module docstring); ``workers`` is clipped to ``num_envs``.
-    ``kwargs`` go to every worker's backend constructor."""
+    """Backend class ``backend`` (e.g. ``eadex.backends.backend_class("pybullet")``; importable by
+    name in the workers) with ``num_envs`` envs split over ``workers`` processes (module
+    docstring); ``workers`` is clipped to ``num_envs``. ``kwargs`` go to every worker's
+    ``backend(spec, n, **kwargs)``."""
 
-    def __init__(self, backend: str, spec: SceneSpec, num_envs: int = 1, workers: int = 2, **kwargs: Any) -> None:
+    def __init__(self, backend: type, spec: SceneSpec, num_envs: int = 1, workers: int = 2, **kwargs: Any) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.spec = spec
         self.num_envs = int(num_envs)
-        self.backend_name = backend
+        self.backend_name = backend.__name__
         k = min(int(workers), self.num_envs)
         self._bounds = np.linspace(0, self.num_envs, k + 1).astype(np.int64)
         self._conns: list[Connection] = []
@@ -94,7 +95,7 @@ class SubprocBackend:
         self.hand_link_names: tuple[str, ...] = first["hand_link_names"]
 
     # ------------------------------------------------------------------ workers
-    def _spawn(self, backend: str, spec: SceneSpec, n: int, kwargs: dict[str, Any]) -> None:
+    def _spawn(self, backend: type, spec: SceneSpec, n: int, kwargs: dict[str, Any]) -> None:
         ours, theirs = socket.socketpair()
         try:
             proc = subprocess.Popen(
@@ -297,13 +298,12 @@ def _error(e: BaseException) -> BaseException:
 
 
 def serve(conn: Connection) -> None:
-    """Worker loop: build the backend named in the first message, then answer calls until ``close``."""
-    from eadex.backends import make
-
+    """Worker loop: build the backend of the first message (its class, pickled by reference), then
+    answer calls until ``close``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
     backend, spec, n, kwargs = conn.recv()
     try:
-        sim: Any = make(backend, spec, n, workers=1, **kwargs)
+        sim: Any = backend(spec, n, **kwargs)
     except Exception as e:
         conn.send((False, _error(e)))
         return
