@@ -116,6 +116,13 @@ def raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, Ca
     return out
 
 
+def steps_own_objects(sim: Any) -> bool:
+    """Whether :func:`raw_steppers` steps ``sim``'s own clients / scenes / worlds (PyBullet, SAPIEN,
+    MuJoCo Warp, and a backend split over workers), so a caller must save and restore its state
+    around raw timing; MuJoCo's raw steps copies of its MjData."""
+    return type(sim).__name__ != "MujocoBackend"
+
+
 def worker_raw_step(inner: Any, substeps: int) -> None:
     """One raw control step of a worker process's own backend ``inner`` (run there by
     ``SubprocBackend.map_workers``): :func:`raw_steppers`' serial loop."""

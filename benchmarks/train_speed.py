@@ -19,6 +19,10 @@ before and written back after. The ratio is thus measured in one run::
     python benchmarks/train_speed.py --quick --backends mujoco_warp --envs 16   # Warp (device column)
     python benchmarks/train_speed.py --quick --update-threads 1 0   # PPO update on 1 thread / every core
 
+``--sim-workers`` (``TrainConfig.sim_workers``, default 0 = ``eadex.backends.auto_workers``) gives
+one row per value: the processes the backend's envs are split over (PyBullet and SAPIEN step with
+the GIL held; ``eadex/backends/subproc.py``); the ``sim workers`` column says how many a row used.
+
 ``--update-threads`` (``TrainConfig.update_threads``, default 1; 0 = every core) gives one row per
 value: the rollout always runs on one torch thread, the PPO update on that many. ``--step eager
 compiled`` gives one row per env step kind (``TrainConfig.compile_step``: the env's per-step
@@ -54,6 +58,7 @@ COLUMNS = (
     "num_envs",
     "update_threads",
     "step",
+    "workers",
     "ppo_steps_per_s",
     "raw_steps_per_s",
     "ppo_over_raw",
@@ -71,6 +76,7 @@ def measure(
     iterations: int,
     update_threads: int = 1,
     step: str = "eager",
+    sim_workers: int = 0,
 ) -> dict[str, Any]:
     """PPO and raw steps/s of one configuration in this process (module docstring)."""
     from eadex.train import TrainConfig, Trainer, default_annealing
@@ -82,12 +88,18 @@ def measure(
         cfg = TrainConfig(hand=hand, object=obj, backend=backend, num_envs=num_envs, iterations=iterations, seed=0)
         ann = default_annealing(cfg.task.rewards)
         cfg = replace(
-            cfg, demo_path=str(demo_path), annealing=ann, update_threads=update_threads, compile_step=step == "compiled"
+            cfg,
+            demo_path=str(demo_path),
+            annealing=ann,
+            update_threads=update_threads,
+            compile_step=step == "compiled",
+            sim_workers=sim_workers,
         )
         with C.quiet_stdout():
             tr = Trainer(cfg, Path(tmp) / "run")
         try:
             device = T.device_of(tr.env.sim)
+            workers = len(getattr(tr.env.sim, "worker_pids", ())) or 1
             per_iter = tr.train_cfg["num_steps_per_env"] * num_envs
             wall = dt = 0.0
             n = counted = 0
@@ -99,7 +111,7 @@ def measure(
                     # raw right after each iteration, for half its time, from the states the run is in
                     # (MuJoCo: copies of its MjData): both see the same machine load and contacts
                     sim = tr.env.sim
-                    saved = None if type(sim).__name__ == "MujocoBackend" else sim.get_state()
+                    saved = sim.get_state() if R.steps_own_objects(sim) else None
                     raw = R.raw_steppers(sim, tr.env.spec.substeps, threaded=False)["raw"]
                     t, k, _ = T.timed(raw, max(0.2, it_wall / 2), warmup=0)
                     if saved is not None:  # raw stepped the backend's own clients / worlds: put them back
@@ -116,6 +128,7 @@ def measure(
         "num_envs": num_envs,
         "update_threads": update_threads,
         "step": step,
+        "workers": workers,
         "ppo_steps_per_s": ppo,
         "raw_steps_per_s": raw_sps,
         "ppo_over_raw": ppo / raw_sps,
@@ -123,10 +136,12 @@ def measure(
     }
 
 
-def run_child(args: argparse.Namespace, backend: str, n: int, threads: int = 1, step: str = "eager") -> dict[str, Any]:
+def run_child(
+    args: argparse.Namespace, backend: str, n: int, threads: int = 1, step: str = "eager", sim_workers: int = 0
+) -> dict[str, Any]:
     """:func:`measure` in a fresh child process; a crash or timeout becomes the row's error."""
     job = {"backend": backend, "num_envs": n, "hand": args.hand, "obj": args.object, "update_threads": threads}
-    job["step"] = step
+    job.update(step=step, sim_workers=sim_workers)
     job.update(demo_kind=args.demo or C.default_demo_kind(), iterations=args.iterations)
     return C.run_worker(__file__, job, args.timeout)
 
@@ -147,6 +162,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--step", nargs="+", choices=("eager", "compiled"), default=["eager"], help="env step kinds, a row each"
     )
+    ap.add_argument(
+        "--sim-workers",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="processes the backend's envs are split over, a row each (0: eadex.backends.auto_workers)",
+    )
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--json", action="store_true", help="print one JSON object per row")
     ap.add_argument("--out", type=Path, default=Path("results/train_speed"))
@@ -156,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         job = json.loads(args.worker)
         print(json.dumps(measure(**job)))
         return 0
+    explicit_its = args.iterations is not None
     if args.iterations is None:
         args.iterations = 4 if args.quick else 11
     if args.iterations < 2:
@@ -163,14 +186,18 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     rows = []
     for backend in args.backends:
-        for n, threads, step in [(n, t, k) for n in args.envs for t in args.update_threads for k in args.step]:
-            row = run_child(args, backend, n, threads, step)
+        grid = [
+            (n, t, k, w) for n in args.envs for t in args.update_threads for k in args.step for w in args.sim_workers
+        ]
+        for n, threads, step, workers in grid:
+            row = run_child(args, backend, n, threads, step, workers)
             rows.append(row)
             if args.json:
                 print(json.dumps(row), flush=True)
             else:
                 print(
-                    f"{backend:11s} {n:4d} envs on {row.get('device', '?')}, update threads {threads}, {step}: "
+                    f"{backend:11s} {n:4d} envs on {row.get('device', '?')} in {row.get('workers', '?')} process(es), "
+                    f"update threads {threads}, {step}: "
                     f"PPO {C.fmt(row.get('ppo_steps_per_s'), 0):>7s} steps/s, "
                     f"raw {C.fmt(row.get('raw_steps_per_s'), 0):>7s} steps/s, "
                     f"PPO/raw {C.fmt(row.get('ppo_over_raw'), 2)}"
@@ -187,10 +214,26 @@ def main(argv: list[str] | None = None) -> int:
         C.markdown_table(
             rows,
             list(COLUMNS[:-1]),
-            ["backend", "device", "envs", "update threads", "env step", "PPO steps/s", "raw steps/s", "PPO/raw", "its"],
+            [
+                "backend",
+                "device",
+                "envs",
+                "update threads",
+                "env step",
+                "sim workers",
+                "PPO steps/s",
+                "raw steps/s",
+                "PPO/raw",
+                "its",
+            ],
         ),
         f"\nWall time {time.time() - t0:.0f} s. Reproduce: `python benchmarks/train_speed.py"
         f"{' --quick' if args.quick else ''}"
+        f"{f' --iterations {args.iterations}' if explicit_its else ''}"
+        f"{'' if args.backends == ['mujoco'] else ' --backends ' + ' '.join(args.backends)}"
+        f"{'' if args.envs == [16, 64] else ' --envs ' + ' '.join(map(str, args.envs))}"
+        f"{'' if args.sim_workers == [0] else ' --sim-workers ' + ' '.join(map(str, args.sim_workers))}"
+        f"{'' if args.out == Path('results/train_speed') else ' --out ' + str(args.out)}"
         f"{'' if args.update_threads == [1] else ' --update-threads ' + ' '.join(map(str, args.update_threads))}"
         f"{'' if args.step == ['eager'] else ' --step ' + ' '.join(args.step)}`.\n",
     ]

@@ -289,6 +289,9 @@ class TrainConfig:
         compile_step: run the env's per-step tensor math through ``torch.compile``
             (:mod:`eadex.step_math`): the same numbers, several times less env overhead per step,
             ~20 s of compilation per env shape (training and evaluation envs); needs a C++ compiler.
+        sim_workers: processes the backend's envs are split over (``EaDexEnv(sim_workers=)``);
+            0 = :func:`eadex.backends.auto_workers` (PyBullet and SAPIEN: one per core from 16
+            envs on; MuJoCo: in-process threads). The numbers are the same for every value.
     """
 
     hand: str = "allegro"
@@ -310,6 +313,7 @@ class TrainConfig:
     video_every: int = 0
     update_threads: int = 1
     compile_step: bool = False
+    sim_workers: int = 0
 
     def __post_init__(self) -> None:
         c = "TrainConfig"
@@ -317,7 +321,7 @@ class TrainConfig:
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 1, ">= 1")
         _check(c, "seed", self.seed, isinstance(self.seed, int) and not isinstance(self.seed, bool), "an integer")
-        for n in ("video_every", "update_threads"):
+        for n in ("video_every", "update_threads", "sim_workers"):
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 0, ">= 0")
         _check(c, "compile_step", self.compile_step, isinstance(self.compile_step, bool), "True or False")
@@ -366,6 +370,7 @@ class TrainConfig:
             config=task or self.train_task(),
             mode=mode,
             compile_step=self.compile_step,
+            sim_workers=self.sim_workers or None,
         )
 
 

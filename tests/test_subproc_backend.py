@@ -127,3 +127,28 @@ def test_make_splits_only_gil_bound_backends() -> None:
         b.close()
     with pytest.raises(ValueError, match="workers"):
         SubprocBackend(backend_class("pybullet"), scene(), 2, workers=0)
+
+
+def test_env_on_split_backend_gives_the_same_rollout() -> None:
+    """Through the whole env layer (rewards, observations, resets): a split backend changes no number."""
+    require_backend("pybullet")
+    import torch
+
+    from eadex.train_config import TrainConfig
+
+    with pytest.raises(ValueError, match="sim_workers"):
+        TrainConfig(sim_workers=-1)
+    envs = [TrainConfig(backend="pybullet", num_envs=3, sim_workers=w).make_env() for w in (1, 2)]
+    try:
+        assert isinstance(envs[1].sim, SubprocBackend) and not isinstance(envs[0].sim, SubprocBackend)
+        obs = [e.reset() for e in envs]
+        torch.testing.assert_close(obs[0], obs[1], rtol=0, atol=0)
+        g = torch.Generator().manual_seed(3)
+        for _ in range(6):
+            a = torch.rand(3, envs[0].action_dim, generator=g) * 2 - 1
+            (o0, r0, *_), (o1, r1, *_) = envs[0].step(a), envs[1].step(a)
+            torch.testing.assert_close(o0, o1, rtol=0, atol=0)
+            torch.testing.assert_close(r0, r1, rtol=0, atol=0)
+    finally:
+        for e in envs:
+            e.close()

@@ -34,6 +34,7 @@ RESUMABLE = (
     "logger_project",
     "video_every",
     "compile_step",
+    "sim_workers",
 )
 #: flag names of config sections that differ from their field name
 RENAME = {"annealing": "anneal"}
