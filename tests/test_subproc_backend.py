@@ -92,13 +92,60 @@ def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
         b.close()
 
 
-def test_dead_worker_raises_and_ends_the_others() -> None:
+def test_worker_that_dies_in_step_is_restarted_with_its_settings(monkeypatch: pytest.MonkeyPatch) -> None:
+    require_backend("pybullet")
+    import eadex.backends.subproc as subproc
+
+    spec = scene()
+    one = backend_class("pybullet")(spec, 3)
+    split = SubprocBackend(backend_class("pybullet"), spec, 3, workers=2)  # worker 0: env 0; worker 1: envs 1, 2
+    try:
+        rng = np.random.default_rng(1)
+        lim = one.actuated_limits
+        targets = rng.uniform(lim[:, 0], lim[:, 1], size=(3, len(lim)))
+        s0 = one.get_state()
+        gains = AssistGains.zeros(1)
+        gains.kp[:], gains.kv[:], gains.limit[:] = 300.0, 5.0, 50.0
+        for sim in (one, split):
+            sim.set_joint_targets(targets)
+            sim.set_object_assist_target(s0.object_pos[2:] + 0.02, s0.object_quat[2:], s0.object_angle[2:] + 0.3, [2])
+            sim.set_object_assist_gains(gains, [2])
+            for _ in range(3):
+                sim.step()
+        os.kill(split.worker_pids[1], signal.SIGKILL)
+        split._procs[1].wait()
+        with pytest.warns(RuntimeWarning, match=r"worker 1 .* restarted it .* envs 1\.\.2 report diverged"):
+            bad = split.step()
+        one.step()
+        assert bad.tolist() == [False, True, True] and split.restarts == 1
+        np.testing.assert_array_equal(split.get_state().hand_qpos[0], one.get_state().hand_qpos[0])  # env 0 untouched
+        # the caller resets the diverged envs; the new worker kept their targets and assistance
+        reset = one.get_state().select(np.array([1, 2]))
+        for sim in (one, split):
+            sim.set_state(reset, [1, 2])
+            for _ in range(4):
+                sim.step()
+        sa, sb = one.get_state(), split.get_state()
+        for field in vars(sa):
+            np.testing.assert_array_equal(getattr(sa, field), getattr(sb, field), err_msg=field)
+        monkeypatch.setattr(subproc, "MAX_RESTARTS", 1)
+        os.kill(split.worker_pids[0], signal.SIGKILL)
+        with pytest.raises(RuntimeError, match="giving up"):
+            split.step()
+        with pytest.raises(RuntimeError, match="closed"):
+            split.get_state()
+    finally:
+        one.close()
+        split.close()
+
+
+def test_dead_worker_outside_step_raises_and_ends_the_others() -> None:
     require_backend("pybullet")
     b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2)
-    pids = b.worker_pids
-    os.kill(pids[0], signal.SIGKILL)
-    with pytest.raises(RuntimeError, match=r"worker 0 .* (died|closed)"):
-        b.step()
+    os.kill(b.worker_pids[0], signal.SIGKILL)
+    b._procs[0].wait()
+    with pytest.raises(RuntimeError, match=r"worker 0 .* (died|closed|gone)"):
+        b.get_state()
     with pytest.raises(RuntimeError, match="closed"):
         b.get_state()
     assert all(p.poll() is not None for p in b._procs)  # the surviving worker was ended too

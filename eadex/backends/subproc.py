@@ -20,8 +20,13 @@ process, so states, poses and contacts are bit-identical to the in-process backe
 The workers are fresh interpreters (``python -m eadex.backends.subproc FD``) talking over a
 private socket pair: no fork of a process whose threads (torch's, MuJoCo's pool) may hold locks,
 and no re-import of the caller's ``__main__``. Messages are pickles between this process and its
-own children, never read from a file. A worker that dies makes the next call raise
-RuntimeError naming it and its exit code; a worker sees EOF and exits when this process dies.
+own children, never read from a file. A worker sees EOF and exits when this process dies.
+
+A worker that dies in ``step`` (the engine crashed, e.g. on a blown-up state) is detected and
+replaced, not propagated: a fresh worker is built, given back the PD targets and object
+assistance last set for its envs, and those envs report diverged, so the env resets them with
+``set_state`` like any diverged env (a RuntimeWarning says so; after MAX_RESTARTS restarts, or
+when a worker dies in any other call or hangs, every worker is ended and RuntimeError raised).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
@@ -51,6 +57,12 @@ from eadex.scene import SceneSpec
 
 #: seconds a reply may take before the worker is declared hung (a control step takes milliseconds)
 REPLY_TIMEOUT_S = 600.0
+#: workers a backend restarts after they died in ``step`` before it gives up
+MAX_RESTARTS = 3
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended or dropped its connection."""
 
 
 def _concat_states(parts: Sequence[SimState]) -> SimState:
@@ -74,28 +86,31 @@ class SubprocBackend:
         self.backend_name = backend.__name__
         k = min(int(workers), self.num_envs)
         self._bounds = np.linspace(0, self.num_envs, k + 1).astype(np.int64)
+        self._backend, self._kwargs = backend, kwargs
         self._conns: list[Connection] = []
         self._procs: list[subprocess.Popen[bytes]] = []
         self._closed = False
+        self.restarts = 0  #: workers restarted after dying in ``step`` (at most MAX_RESTARTS)
         try:
             for w in range(k):
-                self._spawn(backend, spec, int(self._bounds[w + 1] - self._bounds[w]), kwargs)
-            replies = [self._reply(w, "build") for w in range(k)]  # the workers build concurrently
-            for ok, value in replies:
-                if not ok:
-                    raise value
+                self._spawn(w)
+            first = [self._built(w) for w in range(k)][0]  # the workers build concurrently
         except BaseException:
             self._kill()
             raise
-        info = [value for _, value in replies]
-        first = info[0]
         self.hand_joint_names: tuple[str, ...] = first["hand_joint_names"]
         self.actuated_joint_names: tuple[str, ...] = first["actuated_joint_names"]
         self.actuated_limits: np.ndarray = first["actuated_limits"]
         self.hand_link_names: tuple[str, ...] = first["hand_link_names"]
+        # what a restarted worker is given back: the last PD targets and assistance set per env
+        self._targets: np.ndarray | None = None
+        self._gains = AssistGains.zeros(self.num_envs)
+        self._assist_target = (np.zeros((self.num_envs, 3)), np.zeros((self.num_envs, 4)), np.zeros(self.num_envs))
+        self._assist_target_set = np.zeros(self.num_envs, dtype=bool)
 
     # ------------------------------------------------------------------ workers
-    def _spawn(self, backend: type, spec: SceneSpec, n: int, kwargs: dict[str, Any]) -> None:
+    def _spawn(self, w: int) -> None:
+        """Start worker ``w`` (appended, or replacing a dead one) and send it what to build."""
         ours, theirs = socket.socketpair()
         try:
             proc = subprocess.Popen(
@@ -106,9 +121,19 @@ class SubprocBackend:
         finally:
             theirs.close()
         conn = Connection(ours.detach())
-        self._conns.append(conn)
-        self._procs.append(proc)
-        conn.send((backend, spec, n, kwargs))
+        if w == len(self._procs):
+            self._conns.append(conn)
+            self._procs.append(proc)
+        else:
+            self._conns[w], self._procs[w] = conn, proc
+        conn.send((self._backend, self.spec, int(self._bounds[w + 1] - self._bounds[w]), self._kwargs))
+
+    def _built(self, w: int) -> dict[str, Any]:
+        """Worker ``w``'s reply to its build: the backend's names and limits (its error re-raised)."""
+        ok, value = self._receive(w, "build")
+        if not ok:
+            raise value
+        return value  # type: ignore[no-any-return]
 
     @property
     def workers(self) -> int:
@@ -120,21 +145,21 @@ class SubprocBackend:
         """Process ids of the workers (e.g. to read their memory use)."""
         return tuple(p.pid for p in self._procs)
 
-    def _reply(self, w: int, what: str) -> tuple[bool, Any]:
-        """Worker ``w``'s reply to its last request: (True, value) or (False, its exception); a
-        dead, hung or disconnected worker ends every worker and raises RuntimeError."""
+    def _send(self, w: int, method: str, args: tuple[Any, ...]) -> None:
         try:
-            return self._receive(w, what)
-        except RuntimeError:
-            self._kill()
-            raise
+            self._conns[w].send((method, args))
+        except OSError as e:
+            proc = self._procs[w]
+            raise WorkerDied(f"{self.backend_name} worker {w} (pid {proc.pid}) is gone (sending {method})") from e
 
     def _receive(self, w: int, what: str) -> tuple[bool, Any]:
+        """Worker ``w``'s reply to its last request: (True, value) or (False, its exception).
+        WorkerDied when it ended or dropped the connection, RuntimeError when it hangs."""
         conn, proc = self._conns[w], self._procs[w]
         deadline = time.monotonic() + REPLY_TIMEOUT_S
         while not conn.poll(0.5):
             if proc.poll() is not None:
-                raise RuntimeError(
+                raise WorkerDied(
                     f"{self.backend_name} worker {w} (pid {proc.pid}) died (exit code {proc.returncode}) during {what}"
                 )
             if time.monotonic() > deadline:
@@ -144,21 +169,21 @@ class SubprocBackend:
         try:
             ok, value = conn.recv()
         except (EOFError, OSError) as e:
-            raise RuntimeError(
+            raise WorkerDied(
                 f"{self.backend_name} worker {w} (pid {proc.pid}) closed its connection during {what}"
             ) from e
         return bool(ok), value
 
     def _call(self, method: str, per_worker: dict[int, tuple[Any, ...]]) -> list[Any]:
         """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker order."""
-        if self._closed:
-            raise RuntimeError(f"{type(self).__name__} is closed")
-        for w, args in per_worker.items():
-            try:
-                self._conns[w].send((method, args))
-            except OSError as e:
-                raise RuntimeError(f"{self.backend_name} worker {w} is gone (sending {method})") from e
-        replies = [self._reply(w, method) for w in per_worker]  # every reply read: the next call starts in step
+        self._check_open()
+        try:
+            for w, args in per_worker.items():
+                self._send(w, method, args)
+            replies = [self._receive(w, method) for w in per_worker]  # every reply read: calls stay in step
+        except RuntimeError:  # a dead or hung worker outside step: the backend is unusable
+            self._kill()
+            raise
         for ok, value in replies:
             if not ok:
                 raise value
@@ -196,8 +221,10 @@ class SubprocBackend:
         """Write ``state`` into ``env_ids`` (all by default); see the inner backend."""
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
-        st = checked_state(state, len(ids), len(self.hand_joint_names))
-        self._scatter("set_state", ids, st)
+        st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True)
+        self._scatter(
+            "set_state", ids, st
+        )  # (a unit-quaternion error of one worker's backend leaves the others written)
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) for the actuated joints."""
@@ -205,10 +232,76 @@ class SubprocBackend:
         ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._scatter("set_joint_targets", ids, t)
+        if self._targets is None:
+            self._targets = np.full((self.num_envs, t.shape[1]), np.nan)
+        self._targets[ids] = t
 
     def step(self) -> np.ndarray:
-        """One control step in every worker at once; (N,) diverged mask."""
-        return np.concatenate(self._all("step"))
+        """One control step in every worker at once; (N,) diverged mask. A worker that dies in it
+        (e.g. the engine crashed) is restarted, up to MAX_RESTARTS times, and its envs report
+        diverged: the caller resets them with ``set_state``, as for any diverged env."""
+        self._check_open()
+        k = self.workers
+        dead: dict[int, WorkerDied] = {}
+        for w in range(k):
+            try:
+                self._send(w, "step", ())
+            except WorkerDied as e:
+                dead[w] = e
+        out: list[Any] = [None] * k
+        error: BaseException | None = None
+        for w in range(k):
+            if w in dead:
+                continue
+            try:
+                ok, value = self._receive(w, "step")
+            except WorkerDied as e:
+                dead[w] = e
+                continue
+            except RuntimeError:  # hung
+                self._kill()
+                raise
+            if ok:
+                out[w] = value
+            elif error is None:
+                error = value
+        for w, died in sorted(dead.items()):
+            out[w] = self._restart(w, died)
+        if error is not None:
+            raise error
+        return np.concatenate(out)
+
+    def _restart(self, w: int, died: WorkerDied) -> np.ndarray:
+        """Replace dead worker ``w`` by a fresh one holding the targets and assistance last set
+        for its envs; (n_w,) True (its envs lost their state)."""
+        if self.restarts >= MAX_RESTARTS:
+            self._kill()
+            raise RuntimeError(f"{died}; {self.restarts} workers were restarted already, giving up") from died
+        self.restarts += 1
+        self._conns[w].close()
+        self._procs[w].kill()  # a no-op when it is gone; ends one that only dropped its connection
+        self._procs[w].wait()
+        lo, hi = int(self._bounds[w]), int(self._bounds[w + 1])
+        try:
+            self._spawn(w)
+            self._built(w)
+            local = np.arange(hi - lo)
+            if self._targets is not None and not np.isnan(self._targets[lo:hi]).any():
+                self._call("set_joint_targets", {w: (self._targets[lo:hi], local)})
+            rows = np.flatnonzero(self._assist_target_set[lo:hi])
+            if len(rows):
+                pos, quat, ang = (x[lo:hi][rows] for x in self._assist_target)
+                self._call("set_object_assist_target", {w: (pos, quat, ang, rows)})
+            self._call("set_object_assist_gains", {w: (self._gains.select(np.arange(lo, hi)), local)})
+        except BaseException:
+            self._kill()
+            raise
+        warnings.warn(
+            f"{died}; restarted it ({self.restarts} of at most {MAX_RESTARTS}): envs {lo}..{hi - 1} report diverged",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return np.ones(hi - lo, dtype=bool)
 
     def link_poses(self, names: tuple[str, ...] | list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World poses of named links: positions (N, K, 3), wxyz (N, K, 4)."""
@@ -236,6 +329,9 @@ class SubprocBackend:
         q4 = check_array("assist target quat", quat, (k, 4), finite=True)
         a = check_array("assist target angle", angle, (k,), finite=True)
         self._scatter("set_object_assist_target", ids, p3, q4, a)
+        for kept, new in zip(self._assist_target, (p3, q4, a)):
+            kept[ids] = new
+        self._assist_target_set[ids] = True
 
     def set_object_assist_gains(self, gains: AssistGains, env_ids: np.ndarray | None = None) -> None:
         """Object-assistance gains for ``env_ids`` (see the protocol)."""
@@ -246,6 +342,7 @@ class SubprocBackend:
         if gains.num_envs != len(ids):
             raise ValueError(f"gains: {gains.num_envs} rows for {len(ids)} envs")
         self._scatter("set_object_assist_gains", ids, gains)
+        self._gains.kp[ids], self._gains.kv[ids], self._gains.limit[ids] = gains.kp, gains.kv, gains.limit
 
     def seed(self, seed: int) -> None:
         """Reseed every worker's backend generator with ``seed``."""
