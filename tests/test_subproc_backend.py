@@ -199,3 +199,12 @@ def test_env_on_split_backend_gives_the_same_rollout() -> None:
     finally:
         for e in envs:
             e.close()
+
+
+def test_auto_split_keeps_sapien_link_poses_on_one_path() -> None:
+    """Every auto worker holds >= ENVS_PER_WORKER envs, so SAPIEN's link poses take the same path
+    (batched FK from FK_MIN_ENVS envs on) in a worker as in one process: the same numbers."""
+    require_backend("sapien")
+    from eadex.backends.sapien_backend import FK_MIN_ENVS
+
+    assert ENVS_PER_WORKER >= FK_MIN_ENVS
