@@ -109,7 +109,8 @@ class EaDexEnv:
             through ``torch.compile``: several times less env overhead per step, ~20 s of
             compilation when the process first builds an env of this shape; needs a C++ compiler.
         sim_workers: processes the backend's envs are split over (:func:`eadex.backends.make`);
-            None = :func:`eadex.backends.auto_workers` (PyBullet: one per core from 16 envs on).
+            None = :func:`eadex.backends.auto_workers` (PyBullet and SAPIEN: one per core from 16
+            envs on; MuJoCo steps in threads instead).
     """
 
     @_plain_tensors

@@ -125,6 +125,27 @@ class ObjectInertia:
         return out
 
 
+def checked_target(
+    pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An assistance target of ``k`` envs as float64 arrays (``SimBackend.set_object_assist_target``):
+    base position (k, 3), unit wxyz quaternion (k, 4), angle (k,), all finite; else ValueError."""
+    p = check_array("assist target pos", pos, (k, 3), finite=True)
+    q = check_array("assist target quat", quat, (k, 4), finite=True)
+    a = check_array("assist target angle", angle, (k,), finite=True)
+    if k and np.any(np.abs(np.linalg.norm(q, axis=1) - 1.0) > 1e-3):
+        raise ValueError("assist target quat: unit quaternions (wxyz) expected")
+    return p, q, a
+
+
+def check_gains(gains: AssistGains, k: int) -> None:
+    """TypeError unless ``gains`` is an :class:`AssistGains`, ValueError unless it has ``k`` rows."""
+    if not isinstance(gains, AssistGains):
+        raise TypeError(f"gains must be an AssistGains, got {type(gains).__name__}")
+    if gains.num_envs != k:
+        raise ValueError(f"gains: {gains.num_envs} rows for {k} envs")
+
+
 class AssistController:
     """Targets, gains and the wrench of the object assistance of ``num_envs`` envs (module doc).
 
@@ -145,12 +166,7 @@ class AssistController:
     def set_target(self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None) -> None:
         """Validate and store targets (see ``SimBackend.set_object_assist_target``)."""
         ids = resolve_env_ids(env_ids, self.num_envs)
-        k = len(ids)
-        p = check_array("assist target pos", pos, (k, 3), finite=True)
-        q = check_array("assist target quat", quat, (k, 4), finite=True)
-        a = check_array("assist target angle", angle, (k,), finite=True)
-        if k and np.any(np.abs(np.linalg.norm(q, axis=1) - 1.0) > 1e-3):
-            raise ValueError("assist target quat: unit quaternions (wxyz) expected")
+        p, q, a = checked_target(pos, quat, angle, len(ids))
         self.target_pos[ids] = p
         self.target_quat[ids] = quat_normalize(q)
         self.target_angle[ids] = a
@@ -158,11 +174,8 @@ class AssistController:
     def set_gains(self, gains: AssistGains, env_ids: np.ndarray | None) -> np.ndarray:
         """Store gains (see ``SimBackend.set_object_assist_gains``); returns the env ids whose
         assistance was switched off by this call (a backend may have to clear a held force)."""
-        if not isinstance(gains, AssistGains):
-            raise TypeError(f"gains must be an AssistGains, got {type(gains).__name__}")
         ids = resolve_env_ids(env_ids, self.num_envs)
-        if gains.num_envs != len(ids):
-            raise ValueError(f"gains: {gains.num_envs} rows for {len(ids)} envs")
+        check_gains(gains, len(ids))
         was = self.active[ids].copy()
         self.gains.kp[ids] = gains.kp
         self.gains.kv[ids] = gains.kv

@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from eadex.backends._assist import check_gains, checked_target
+from eadex.backends._lifecycle import Lifecycle
 from eadex.backends.base import (
     AssistGains,
     ContactReport,
@@ -70,7 +72,7 @@ def _concat_states(parts: Sequence[SimState]) -> SimState:
     return SimState(**{k: np.concatenate([getattr(s, k) for s in parts]) for k in vars(parts[0])})
 
 
-class SubprocBackend:
+class SubprocBackend(Lifecycle):
     """Backend class ``backend`` (e.g. ``eadex.backends.backend_class("pybullet")``; importable by
     name in the workers) with ``num_envs`` envs split over ``workers`` processes (module
     docstring); ``workers`` is clipped to ``num_envs``. ``kwargs`` go to every worker's
@@ -222,9 +224,8 @@ class SubprocBackend:
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
         st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True)
-        self._scatter(
-            "set_state", ids, st
-        )  # (a unit-quaternion error of one worker's backend leaves the others written)
+        # a unit-quaternion error of one worker's backend (its own tolerance) leaves the others written
+        self._scatter("set_state", ids, st)
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) for the actuated joints."""
@@ -285,14 +286,15 @@ class SubprocBackend:
         try:
             self._spawn(w)
             self._built(w)
-            local = np.arange(hi - lo)
-            if self._targets is not None and not np.isnan(self._targets[lo:hi]).any():
-                self._call("set_joint_targets", {w: (self._targets[lo:hi], local)})
+            if self._targets is not None:  # the envs whose targets were ever set
+                rows = np.flatnonzero(~np.isnan(self._targets[lo:hi, 0]))
+                if len(rows):
+                    self._call("set_joint_targets", {w: (self._targets[lo:hi][rows], rows)})
             rows = np.flatnonzero(self._assist_target_set[lo:hi])
             if len(rows):
                 pos, quat, ang = (x[lo:hi][rows] for x in self._assist_target)
                 self._call("set_object_assist_target", {w: (pos, quat, ang, rows)})
-            self._call("set_object_assist_gains", {w: (self._gains.select(np.arange(lo, hi)), local)})
+            self._call("set_object_assist_gains", {w: (self._gains.select(np.arange(lo, hi)), np.arange(hi - lo))})
         except BaseException:
             self._kill()
             raise
@@ -324,10 +326,7 @@ class SubprocBackend:
         """Object-assistance target for ``env_ids`` (see the protocol)."""
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
-        k = len(ids)
-        p3 = check_array("assist target pos", pos, (k, 3), finite=True)  # the in-process checks' names
-        q4 = check_array("assist target quat", quat, (k, 4), finite=True)
-        a = check_array("assist target angle", angle, (k,), finite=True)
+        p3, q4, a = checked_target(pos, quat, angle, len(ids))  # the in-process checks, before any worker writes
         self._scatter("set_object_assist_target", ids, p3, q4, a)
         for kept, new in zip(self._assist_target, (p3, q4, a)):
             kept[ids] = new
@@ -337,20 +336,13 @@ class SubprocBackend:
         """Object-assistance gains for ``env_ids`` (see the protocol)."""
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
-        if not isinstance(gains, AssistGains):
-            raise TypeError(f"gains must be an AssistGains, got {type(gains).__name__}")
-        if gains.num_envs != len(ids):
-            raise ValueError(f"gains: {gains.num_envs} rows for {len(ids)} envs")
+        check_gains(gains, len(ids))
         self._scatter("set_object_assist_gains", ids, gains)
         self._gains.kp[ids], self._gains.kv[ids], self._gains.limit[ids] = gains.kp, gains.kv, gains.limit
 
-    def seed(self, seed: int) -> None:
+    def seed(self, seed: int) -> None:  # the workers' generators, not Lifecycle's own
         """Reseed every worker's backend generator with ``seed``."""
         self._all("seed", int(seed))
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise RuntimeError(f"{type(self).__name__} is closed")
 
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
