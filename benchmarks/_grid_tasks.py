@@ -62,10 +62,12 @@ def annealing_for(spec: RunSpec, rewards: Any, replay: dict[str, float] | None =
 
 
 def same_run_config(stored: Any, cfg: Any) -> bool:
-    """Whether a run folder's config is ``cfg`` (a None annealing matches the Trainer's calibrated one)."""
+    """Whether a run folder's config is ``cfg`` (a None annealing matches the Trainer's calibrated
+    one; ``sim_workers`` is not compared: how many processes step the envs changes no number,
+    ``tests/test_subproc_backend.py``)."""
     if cfg.annealing is None:
         cfg = replace(cfg, annealing=stored.annealing)
-    return bool(stored == cfg)
+    return bool(stored == replace(cfg, sim_workers=stored.sim_workers))
 
 
 def arctic_builder() -> tuple[Callable[[Any, str], Any] | None, str]:

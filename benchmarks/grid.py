@@ -157,7 +157,8 @@ def run_one(spec_dict: dict[str, Any], out_str: str) -> dict[str, Any]:
         replay = None
         if spec.mode == "anneal" and spec.tau_k is None and (spec.iterations < 60 or spec.tau_k_ratio is not None):
             replay = measure_replay(cfg)
-        cfg = replace(cfg, annealing=annealing_for(spec, cfg.task.rewards, replay))
+        # sim_workers=1: a Ray task has one CPU, so a PyBullet/SAPIEN backend steps in this process
+        cfg = replace(cfg, annealing=annealing_for(spec, cfg.task.rewards, replay), sim_workers=1)
         run_dir = out / "runs" / spec.key
         resume = False
         if CheckpointStore(run_dir / "checkpoints").files():

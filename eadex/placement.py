@@ -78,20 +78,21 @@ class Placement:
         qz = _yaw_quat(self.yaw).reshape(-1, *((1,) * (q.ndim - 2)), 4)
         return quat_mul(np.broadcast_to(qz, q.shape), q)
 
-    def wrist_rpy(self, rpy: np.ndarray, fps: float | None = None) -> np.ndarray:
+    def wrist_rpy(self, rpy: np.ndarray, fps: float | None = None, mats: np.ndarray | None = None) -> np.ndarray:
         """Wrist-joint angles (N, ..., 3) (R = Rx Ry Rz, see :func:`eadex.math3d.rpy_to_mat`) of the
         wrist turned by env i's yaw about world z: per frame the exact angles nearest the input
         (:func:`eadex.wrist_ik.nearest_rpy`, so each angle stays on the input's branch). With ``fps``
         (frames along axis −2) the result's joint speed is capped at
         :data:`~eadex.wrist_ik.MAX_WRIST_SPEED` (:func:`~eadex.wrist_ik.limit_speed`): near the
         singularity a small turn can need a large joint change, which the reference then spreads
-        over a few frames."""
+        over a few frames. ``mats``: ``rpy_to_mat(rpy)`` where the caller already has it (any shape
+        that broadcasts against rpy's (N, ..., 3, 3), e.g. one demo's for every env)."""
         rpy = np.asarray(rpy, dtype=np.float64)
         c, s = np.cos(self.yaw), np.sin(self.yaw)
         z, o = np.zeros_like(c), np.ones_like(c)
         rz = np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
         rz = rz.reshape(-1, *((1,) * (rpy.ndim - 2)), 3, 3)
-        new = nearest_rpy(rz @ rpy_to_mat(rpy), rpy)
+        new = nearest_rpy(rz @ (rpy_to_mat(rpy) if mats is None else mats), rpy)
         return new if fps is None or rpy.ndim < 3 else limit_speed(new, MAX_WRIST_SPEED / fps)
 
 

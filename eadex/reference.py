@@ -18,7 +18,7 @@ import torch
 from torch import Tensor
 
 from eadex.demo.retargeted import RetargetedDemo
-from eadex.math3d import rpy_to_quat
+from eadex.math3d import rpy_to_mat, rpy_to_quat
 from eadex.placement import Placement
 
 
@@ -71,6 +71,8 @@ class DemoReference:
         self.last_frame = f - 1
         self._rows = torch.arange(n, device=device)
         self._wrist_t = torch.as_tensor(self.wrist_cols, dtype=torch.long, device=device)  # (S, 3)
+        # the demo's wrist rotations (S, F, 3, 3), the same for every placement: computed once
+        self._wrist_mats = rpy_to_mat(np.asarray(demo.qpos)[:, self.wrist_cols + 3].transpose(1, 0, 2))
 
     def place(self, rows: np.ndarray, placement: Placement) -> None:
         """Recompute env ``rows``' reference for ``placement`` (one row per env of ``rows``)."""
@@ -82,7 +84,8 @@ class DemoReference:
         pos, rot = self.wrist_cols, self.wrist_cols + 3  # (S, 3) columns: every wrist at once
         if self.follows_object:
             q[:, :, pos] = placement.points(q[:, :, pos])
-            q[:, :, rot] = placement.wrist_rpy(q[:, :, rot].transpose(0, 2, 1, 3), d.fps).transpose(0, 2, 1, 3)
+            rpy = q[:, :, rot].transpose(0, 2, 1, 3)  # (k, S, F, 3)
+            q[:, :, rot] = placement.wrist_rpy(rpy, d.fps, self._wrist_mats).transpose(0, 2, 1, 3)
             kp = None if kp is None else placement.points(kp)
         r = _index(rows, self.device)
 

@@ -92,14 +92,31 @@ def nearest_rpy(target: np.ndarray, init: np.ndarray) -> np.ndarray:
 
 def limit_speed(q: np.ndarray, max_step: float) -> np.ndarray:
     """Angles (..., T, 3) with every frame-to-frame change capped at ``max_step`` (rad, per joint):
-    frame t moves from the capped frame t − 1 towards ``q[..., t, :]`` (it lags, then catches up)."""
+    frame t moves from the capped frame t − 1 towards ``q[..., t, :]`` (it lags, then catches up).
+
+    The recurrence ``out[t] = out[t-1] + clip(q[t] - out[t-1])`` runs only where it can differ from
+    ``q``: while ``out`` has caught up with ``q`` (equal in every entry), frame t stays ``q[t]``
+    when ``q[t-1] + (q[t] - q[t-1])`` is within the cap and rounds back to exactly ``q[t]`` (checked
+    for every frame at once). The result is bit-identical to running it on every frame."""
     q = np.asarray(q, dtype=np.float64)
     out = q.copy()
+    if q.shape[-2] < 2:
+        return out
+    dq = np.diff(q, axis=-2)
+    keeps = (np.abs(dq) <= max_step) & (q[..., :-1, :] + dq == q[..., 1:, :])
+    lead = tuple(i for i in range(q.ndim) if i != q.ndim - 2)
+    breaks = np.flatnonzero(~np.all(keeps, axis=lead)) + 1  # frames a caught-up recurrence may leave q at
     step = np.empty(q.shape[:-2] + q.shape[-1:])
-    for t in range(1, q.shape[-2]):  # ufuncs into one buffer: np.clip's per-call overhead dominated
+    t, n = (int(breaks[0]) if len(breaks) else q.shape[-2]), q.shape[-2]
+    while t < n:  # ufuncs into one buffer: np.clip's per-call overhead dominated
         np.subtract(q[..., t, :], out[..., t - 1, :], out=step)
         np.minimum(np.maximum(step, -max_step, out=step), max_step, out=step)
         np.add(out[..., t - 1, :], step, out=out[..., t, :])
+        if np.array_equal(out[..., t, :], q[..., t, :]):  # caught up: on to the next break
+            k = int(np.searchsorted(breaks, t, side="right"))
+            t = int(breaks[k]) if k < len(breaks) else n
+        else:
+            t += 1
     return out
 
 

@@ -159,6 +159,17 @@ def test_grid_runs_resumes_and_records_failures(tmp_path: Path, ray_local: objec
     assert "| allegro | box | anneal | 1 | 2 |" in table and "| allegro | box | fixed | 1 | 2 |" in table
 
 
+def test_same_run_config_ignores_only_the_process_split() -> None:
+    from dataclasses import replace
+
+    from eadex.train import TrainConfig
+
+    stored = TrainConfig(hand="allegro", object="box", num_envs=4, seed=0)  # e.g. written with sim_workers=0
+    assert grid._grid_tasks.same_run_config(stored, replace(stored, sim_workers=1))
+    assert not grid._grid_tasks.same_run_config(stored, replace(stored, seed=1, sim_workers=1))
+    assert not grid._grid_tasks.same_run_config(stored, replace(stored, num_envs=8))
+
+
 def _stand_in(frames: int) -> object:
     """A fast stand-in for the retargeter: the real sequence's object trajectory (first ``frames``
     frames), the hands held still (the real retargeting is tested in test_arctic_pipeline)."""

@@ -80,10 +80,15 @@ def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
             b.set_joint_targets(np.zeros((2, 44)))
         with pytest.raises(KeyError, match="unknown link 'nope'"):  # raised in both workers, re-raised here
             b.link_poses(["nope"])
+        before = b.get_state()
         bad = b.get_state()
-        bad.object_quat[1] = 0.0
-        with pytest.raises(ValueError, match="object_quat"):  # only worker 0 sees env 1
+        bad.hand_qpos += 0.05  # a write that would show in every env
+        bad.object_quat[1] *= 1.0 + 1e-4  # off-unit by PyBullet's tolerance only; worker 0 holds env 1
+        with pytest.raises(ValueError, match="object_quat"):
             b.set_state(bad)
+        after = b.get_state()  # refused before any worker wrote: no env of either worker changed
+        for field in vars(before):
+            np.testing.assert_array_equal(getattr(after, field), getattr(before, field), err_msg=field)
         with pytest.raises(IndexError):
             b.set_joint_targets(np.zeros((1, 44)), [3])
         assert b.step().shape == (3,)  # every reply was read: the next calls line up

@@ -11,6 +11,7 @@ from eadex.placement import Placement
 from eadex.wrist_ik import (
     MAX_WRIST_SPEED,
     chain_jacobian,
+    limit_speed,
     nearest_rpy,
     rotation_error_deg,
     track_rpy,
@@ -66,3 +67,26 @@ def test_placement_turns_a_reference_near_the_singularity_continuously() -> None
     err = rotation_error_deg(target, new[0])
     assert np.median(err) < 0.01 and (err > 2.0).sum() <= 20  # exact except while the capped joints catch up
     assert np.allclose(nearest_rpy(rpy_to_mat(rpy[0]), rpy[0]), rpy[0], atol=1e-9)
+
+
+def _limit_speed_every_frame(q: np.ndarray, max_step: float) -> np.ndarray:
+    """The capped recurrence run on every frame (what limit_speed must equal bit for bit)."""
+    out = q.copy()
+    for t in range(1, q.shape[-2]):
+        out[..., t, :] = out[..., t - 1, :] + np.clip(q[..., t, :] - out[..., t - 1, :], -max_step, max_step)
+    return out
+
+
+def test_limit_speed_skips_only_frames_where_the_cap_changes_nothing() -> None:
+    rng = np.random.default_rng(3)
+    lagged = 0
+    for trial in range(300):
+        shape = [(145, 3), (2, 2, 50, 3), (1, 3), (4, 7, 3)][trial % 4]
+        q = np.cumsum(rng.normal(0.0, [0.01, 0.1, 0.6][trial % 3], shape), axis=-2)
+        if trial % 5 == 0:  # a jump, as at a singular crossing: the output lags, then catches up
+            q[..., shape[-2] // 2 :, :] += rng.uniform(-3.0, 3.0)
+        m = [0.05, 0.2][trial % 2]
+        expected = _limit_speed_every_frame(q, m)
+        np.testing.assert_array_equal(limit_speed(q, m), expected)
+        lagged += not np.array_equal(expected, q)
+    assert lagged > 50  # the cap acted in many cases, not only the identity

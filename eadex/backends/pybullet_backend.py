@@ -131,6 +131,8 @@ class PybulletBackend(Lifecycle, AssistMixin):
     #: ``stepSimulation`` and the PD's queries hold the GIL: ``eadex.backends.make`` splits many
     #: envs over worker processes (``eadex/backends/subproc.py``)
     GIL_BOUND = True
+    #: how far from unit norm a ``set_state`` object quaternion may be (PyBullet renormalises none)
+    STATE_QUAT_TOL = 1e-6
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
         if num_envs < 1:
@@ -328,7 +330,7 @@ class PybulletBackend(Lifecycle, AssistMixin):
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=1e-6)
+        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         cpos, cquat = self._base_frame.com_from_link(pos[:, None], quat[:, None])

@@ -119,6 +119,8 @@ class SapienBackend(Lifecycle, AssistMixin):
     #: worker processes (``eadex/backends/subproc.py``); each gets >= ENVS_PER_WORKER (8) envs, so
     #: its link poses come from the same path (``FK_MIN_ENVS``) as in one process
     GIL_BOUND = True
+    #: how far from unit norm a ``set_state`` object quaternion may be (written as float32 poses)
+    STATE_QUAT_TOL = 1e-3
 
     def __init__(self, spec: SceneSpec, num_envs: int = 1) -> None:
         if num_envs < 1:
@@ -312,7 +314,7 @@ class SapienBackend(Lifecycle, AssistMixin):
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=1e-3)
+        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         for r, i in enumerate(ids):

@@ -223,8 +223,9 @@ class SubprocBackend(Lifecycle):
         """Write ``state`` into ``env_ids`` (all by default); see the inner backend."""
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
-        st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True)
-        # a unit-quaternion error of one worker's backend (its own tolerance) leaves the others written
+        # the inner backend's own checks, tolerance included, before any worker writes (all or none)
+        tol = getattr(self._backend, "STATE_QUAT_TOL", None)
+        st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True, quat_tol=tol)
         self._scatter("set_state", ids, st)
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
