@@ -1,13 +1,13 @@
 """MuJoCo implementation of :class:`~eadex.backends.base.SimBackend`: one MjModel, one MjData per env.
 
-``step()`` runs ``spec.substeps`` ``mj_step`` per env, env chunks in a thread pool (``mj_step``
-releases the GIL), and each worker copies its env's new qpos/qvel, body poses and warning
-counters into batched arrays right after stepping it (while they are in its core's cache); those
-serve ``get_state``, ``link_poses`` and the divergence test until the state changes. Free-joint angular
-velocity is body-local in MuJoCo and world frame in the protocol; it is converted both ways (an
-unchanged value round-trips bit-exactly through a batched cache). ``set_state`` resets each
-written env's MjData first (warm start, time, garbage of a diverged env) and keeps its PD
-targets, so a trajectory depends only on state and actions.
+``step()`` runs ``spec.substeps`` ``mj_step`` per env, one env chunk per core: the calling thread
+steps the first, a thread pool the others (``mj_step`` releases the GIL). Each worker copies its
+env's new qpos/qvel, body poses and warning counters into batched arrays right after stepping it
+(while they are in its core's cache); those serve ``get_state``, ``link_poses`` and the divergence
+test until the state changes. Free-joint angular velocity is body-local in MuJoCo and world frame
+in the protocol; it is converted both ways (an unchanged value round-trips bit-exactly through a
+batched cache). ``set_state`` resets each written env's MjData first (warm start, time, garbage of
+a diverged env) and keeps its PD targets, so a trajectory depends only on state and actions.
 
 After a step, ``link_poses`` are those of the new state (the workers run ``mj_kinematics``, a few
 µs, after ``mj_step``), and ``contacts`` are the contact forces MuJoCo solved in the last
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import mujoco
 import numpy as np
@@ -103,7 +103,8 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
         nthreads = num_threads if num_threads is not None else min(os.cpu_count() or 1, self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
-        self._pool = ThreadPoolExecutor(self._nthreads) if self._nthreads > 1 else None
+        # the calling thread steps the first chunk itself: one pool thread fewer to wake per call
+        self._pool = ThreadPoolExecutor(self._nthreads - 1) if self._nthreads > 1 else None
         bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
         self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
         self._rng = np.random.default_rng(spec.seed)
@@ -235,8 +236,14 @@ class MujocoBackend(Lifecycle, AssistMixin):
         if self._pool is None or len(chunks) < 2:
             for c in chunks:
                 fn(c)
-        else:
-            list(self._pool.map(fn, chunks))
+        else:  # the pool takes the other chunks, this thread the first; then every result is awaited
+            rest = [self._pool.submit(fn, c) for c in chunks[1:]]
+            try:
+                fn(chunks[0])
+            finally:
+                wait(rest)  # no chunk is still running when this returns or raises
+            for f in rest:
+                f.result()
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
