@@ -180,7 +180,8 @@ def machine_info() -> dict[str, Any]:
         try:
             import warp as wp
 
-            info["cuda_devices"] = ", ".join(f"{d} ({d.name})" for d in wp.get_cuda_devices()) or "none"
+            with C.quiet_stdout():  # Warp prints its init banner to stdout (it would break --json output)
+                info["cuda_devices"] = ", ".join(f"{d} ({d.name})" for d in wp.get_cuda_devices()) or "none"
         except Exception as e:  # a broken driver must not stop a CPU benchmark
             info["cuda_devices"] = f"unknown ({type(e).__name__})"
     return info

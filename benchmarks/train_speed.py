@@ -11,7 +11,10 @@ interleaved with the PPO iterations: after each counted iteration, for half its 
 copies of the states the run has reached, so both see the same machine load (this 2-core VM's
 speed drifts by ±15 % within minutes) and the same contacts (an engine step's cost depends on the
 state). PyBullet, SAPIEN and MuJoCo Warp step their own clients / worlds, whose state is saved
-before and written back after. The ratio is thus measured in one run::
+before and written back after. ``ratio_ci_low`` / ``ratio_ci_high``: the 95 % Student-t interval
+(:func:`eadex.stats.t_interval`) of the per-iteration ratios, each iteration's PPO steps/s over the
+raw steps/s timed right after it (this VM's speed drifts, so one ratio alone says little). The
+ratio is thus measured in one run::
 
     python benchmarks/train_speed.py --quick            # 16 and 64 envs on MuJoCo
     python benchmarks/train_speed.py --quick --json     # one JSON object per row
@@ -62,6 +65,8 @@ COLUMNS = (
     "ppo_steps_per_s",
     "raw_steps_per_s",
     "ppo_over_raw",
+    "ratio_ci_low",
+    "ratio_ci_high",
     "iterations",
     "error",
 )
@@ -79,6 +84,7 @@ def measure(
     sim_workers: int = 0,
 ) -> dict[str, Any]:
     """PPO and raw steps/s of one configuration in this process (module docstring)."""
+    from eadex.stats import t_interval
     from eadex.train import TrainConfig, Trainer, default_annealing
 
     demo = C.load_demo(hand, obj, demo_kind)
@@ -103,6 +109,7 @@ def measure(
             per_iter = tr.train_cfg["num_steps_per_env"] * num_envs
             wall = dt = 0.0
             n = counted = 0
+            ratios = []  # per counted iteration: its PPO steps/s ÷ the raw steps/s timed right after it
             with C.quiet_stdout():
                 tr.train_iteration()  # warm-up (and compilation), not counted
                 for _ in range(max(1, iterations - 1)):
@@ -117,11 +124,14 @@ def measure(
                     if saved is not None:  # raw stepped the backend's own clients / worlds: put them back
                         sim.set_state(saved)
                     dt, n = dt + t, n + k
+                    ratios.append((per_iter / it_wall) / (num_envs * k / t))
         finally:
             tr.close()
     steps = per_iter * counted
     ppo = steps / wall
     raw_sps = num_envs * n / dt
+    _, lo, hi = t_interval(ratios)  # nan, nan from one counted iteration: reported as None
+    lo, hi = (lo, hi) if len(ratios) > 1 else (None, None)
     return {
         "backend": backend,
         "device": device,
@@ -132,6 +142,8 @@ def measure(
         "ppo_steps_per_s": ppo,
         "raw_steps_per_s": raw_sps,
         "ppo_over_raw": ppo / raw_sps,
+        "ratio_ci_low": lo,
+        "ratio_ci_high": hi,
         "iterations": counted,
     }
 
@@ -200,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"update threads {threads}, {step}: "
                     f"PPO {C.fmt(row.get('ppo_steps_per_s'), 0):>7s} steps/s, "
                     f"raw {C.fmt(row.get('raw_steps_per_s'), 0):>7s} steps/s, "
-                    f"PPO/raw {C.fmt(row.get('ppo_over_raw'), 2)}"
+                    f"PPO/raw {C.fmt(row.get('ppo_over_raw'), 2)} "
+                    f"[{C.fmt(row.get('ratio_ci_low'), 2)}–{C.fmt(row.get('ratio_ci_high'), 2)}]"
                     + (f"  ERROR {row['error']}" if row.get("error") else ""),
                     flush=True,
                 )
@@ -209,7 +222,10 @@ def main(argv: list[str] | None = None) -> int:
     md = [
         "# PPO speed vs the raw engine\n\n",
         f"Scene {args.hand} × {args.object}, `eadex train`'s PPO settings, {args.iterations} iterations "
-        "per row (first not counted); raw = serial engine steps on the same scene in the same process.\n\n",
+        "per row (first not counted); raw = serial engine steps on the same scene in the same process, "
+        "timed after each counted iteration. PPO/raw = all counted env steps ÷ their wall time, over the "
+        "raw steps/s; the interval is the 95 % Student-t interval of the per-iteration ratios (each "
+        "iteration's PPO steps/s over the raw steps/s timed right after it).\n\n",
         C.info_block(T.machine_info()),
         C.markdown_table(
             rows,
@@ -224,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
                 "PPO steps/s",
                 "raw steps/s",
                 "PPO/raw",
+                "per-iteration 95 % low",
+                "high",
                 "its",
             ],
         ),

@@ -4,6 +4,8 @@
   the normal approximation it stays inside [0, 1] and is not degenerate at 0 % or 100 %.
 * :func:`paired_bootstrap` — the mean of paired differences (e.g. annealing − fixed on the same
   seed and task, same env steps) with a percentile bootstrap interval over the pairs.
+* :func:`t_interval` — the mean of a few repeated measurements (e.g. a speed ratio per PPO
+  iteration) with its Student-t interval.
 
 Pure functions of numbers; seeded where random.
 """
@@ -57,4 +59,21 @@ def paired_bootstrap(
     return {"mean_diff": float(x.mean()), "ci_low": float(lo), "ci_high": float(hi), "pairs": int(x.size)}
 
 
-__all__ = ["Z95", "paired_bootstrap", "success_summary", "wilson"]
+def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high): the mean of ``values`` and its two-sided Student-t interval (n − 1
+    degrees of freedom); with one value the interval is (nan, nan)."""
+    from scipy.stats import t
+
+    x = np.asarray(values, dtype=np.float64)
+    if x.ndim != 1 or x.size == 0:
+        raise ValueError(f"t_interval: need a non-empty sequence of numbers, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("t_interval: values must be finite")
+    m = float(x.mean())
+    if x.size < 2:
+        return m, math.nan, math.nan
+    half = float(t.ppf(0.5 + level / 2, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    return m, m - half, m + half
+
+
+__all__ = ["Z95", "paired_bootstrap", "success_summary", "t_interval", "wilson"]

@@ -501,11 +501,12 @@ def test_paper_protocol_sets_absolute_finger_actions(tmp_path: Path) -> None:
 def test_train_speed_json_rows(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import train_speed
 
-    argv = ["--envs", "2", "--iterations", "2", "--demo", "hold", "--json", "--out", str(tmp_path)]
+    argv = ["--envs", "2", "--iterations", "3", "--demo", "hold", "--json", "--out", str(tmp_path)]
     assert train_speed.main([*argv, "--update-threads", "1", "2"]) == 0
-    rows = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")]
+    rows = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.strip()]  # nothing but rows
     assert [(r["num_envs"], r["update_threads"]) for r in rows] == [(2, 1), (2, 2)] and rows[0]["backend"] == "mujoco"
     assert rows[0]["ppo_steps_per_s"] > 0 and rows[0]["raw_steps_per_s"] > 0
+    assert 0 < rows[0]["ratio_ci_low"] < rows[0]["ratio_ci_high"]  # 2 counted iterations: their t-interval
     assert (tmp_path / "train_speed.md").is_file()
 
 

@@ -1,10 +1,13 @@
-"""Wilson intervals and the paired bootstrap against values computed by hand."""
+"""Wilson intervals, the paired bootstrap and the t-interval against values computed by hand."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
-from eadex.stats import paired_bootstrap, success_summary, wilson
+from eadex.stats import paired_bootstrap, success_summary, t_interval, wilson
 
 
 def test_wilson_known_values() -> None:
@@ -38,3 +41,13 @@ def test_paired_bootstrap_is_centred_and_seeded() -> None:
     assert r1 == r2 and r1["ci_low"] < r1["mean_diff"] < r1["ci_high"] and r1["pairs"] == 5
     with pytest.raises(ValueError, match="equal-length"):
         paired_bootstrap([], [])
+
+
+def test_t_interval_known_values() -> None:
+    m, lo, hi = t_interval([0.590, 0.639, 0.652, 0.587])  # t(0.975, 3) = 3.182
+    sd = np.std([0.590, 0.639, 0.652, 0.587], ddof=1)
+    assert m == pytest.approx(0.617) and hi - m == pytest.approx(3.1824463 * sd / 2, rel=1e-6) and m - lo == hi - m
+    m, lo, hi = t_interval([2.0])
+    assert m == 2.0 and math.isnan(lo) and math.isnan(hi)
+    with pytest.raises(ValueError, match="finite"):
+        t_interval([1.0, float("nan")])
