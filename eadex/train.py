@@ -47,10 +47,9 @@ import torch
 from rsl_rl.algorithms import PPO
 from tensordict import TensorDict
 
-from eadex import rsl_rl_compat
+from eadex import config_args, rsl_rl_compat
 from eadex.backends.base import AssistGains
 from eadex.checkpoints import CheckpointError, CheckpointStore
-from eadex.cli import config_args
 from eadex.env import EaDexEnv
 from eadex.io import atomic_write_text
 from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer

@@ -4,7 +4,7 @@ annealing (:class:`~eadex.rewards.annealing.AnnealingConfig`) and object-curricu
 (:class:`~eadex.rewards.curriculum.CurriculumConfig`) parts; the default annealing and curriculum
 schedules for a budget; JSON round trip (``config.json`` of a run folder).
 
-Every field can be set from ``eadex train`` (:mod:`eadex.cli.config_args` derives the flags from
+Every field can be set from ``eadex train`` (:mod:`eadex.config_args` derives the flags from
 these dataclasses and their ``Attributes:`` docs). :mod:`eadex.train` re-exports all of it.
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from eadex.cli import config_args
+from eadex import config_args
 from eadex.rewards.annealing import AnnealingConfig
 from eadex.rewards.config import RewardConfig
 from eadex.rewards.curriculum import CurriculumConfig

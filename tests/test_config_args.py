@@ -10,7 +10,7 @@ from typing import Any, Literal, get_type_hints
 
 import pytest
 
-from eadex.cli import config_args as ca
+from eadex import config_args as ca
 
 
 @dataclass(frozen=True)

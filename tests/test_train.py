@@ -13,8 +13,9 @@ import pytest
 import torch
 
 import eadex.evaluate as ev
+from eadex import config_args
 from eadex.checkpoints import load_checkpoint
-from eadex.cli import config_args, main
+from eadex.cli import main
 from eadex.evaluate import evaluate_run
 from eadex.rewards.annealing import AnnealingConfig
 from eadex.runlog import read_metrics

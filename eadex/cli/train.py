@@ -59,7 +59,7 @@ def _field_opts() -> dict[str, Any]:
     """Per-field flag options of ``eadex train``: registry choices, the legacy flag names, and the
     annealing and curriculum defaults as a run resolves them."""
     from eadex import backends, hands, objects
-    from eadex.cli.config_args import FieldOpts
+    from eadex.config_args import FieldOpts
     from eadex.train import annealing_schedule, curriculum_schedule, to_jsonable
 
     window, e_wait, cooldown = annealing_schedule(CLI_ITERATIONS)
@@ -99,8 +99,8 @@ def _field_opts() -> dict[str, Any]:
 
 
 def _add_config_flags(p: argparse.ArgumentParser) -> None:
-    """One flag per field of the run's config (:mod:`eadex.cli.config_args`)."""
-    from eadex.cli.config_args import add_arguments
+    """One flag per field of the run's config (:mod:`eadex.config_args`)."""
+    from eadex.config_args import add_arguments
     from eadex.train import TrainConfig
 
     add_arguments(p, TrainConfig, opts=_field_opts(), rename=RENAME)
@@ -133,7 +133,7 @@ class _TrainParser(argparse.ArgumentParser):
 def read_config_file(path: str | Path) -> dict[str, Any]:
     """The JSON object of ``--config`` (a run folder means its ``config.json``): all of a run's
     config, or any subset of its fields. Checked against the config's fields and types here."""
-    from eadex.cli.config_args import build
+    from eadex.config_args import build
     from eadex.train import TrainConfig
 
     p = Path(path)
@@ -174,7 +174,7 @@ def _resolve_curriculum(data: dict[str, Any], enable: bool) -> dict[str, Any]:
     run's iterations; a complete one (a saved run's) or none stays."""
     from dataclasses import fields
 
-    from eadex.cli.config_args import merge
+    from eadex.config_args import merge
     from eadex.rewards.curriculum import CurriculumConfig
     from eadex.train import curriculum_schedule, to_jsonable
 
@@ -187,7 +187,7 @@ def _resolve_curriculum(data: dict[str, Any], enable: bool) -> dict[str, Any]:
 
 
 def _check_annealing(over: dict[str, Any], where: str) -> None:
-    from eadex.cli.config_args import build
+    from eadex.config_args import build
     from eadex.rewards.annealing import AnnealingConfig
     from eadex.rewards.config import RewardConfig
     from eadex.train import default_annealing, to_jsonable
@@ -198,7 +198,7 @@ def _check_annealing(over: dict[str, Any], where: str) -> None:
 def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
     """A new run's (TrainConfig, annealing overrides) from ``eadex train``'s arguments: the
     defaults, then ``--config FILE``, then every config flag given."""
-    from eadex.cli.config_args import build, merge, overrides
+    from eadex.config_args import build, merge, overrides
     from eadex.train import TrainConfig
 
     data: dict[str, Any] = {"iterations": CLI_ITERATIONS}
@@ -216,7 +216,7 @@ def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any
 
 
 def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
-    from eadex.cli.config_args import build, flag_name, flatten, overrides
+    from eadex.config_args import build, flag_name, flatten, overrides
     from eadex.train import TrainConfig, load_run_config, to_jsonable
 
     over = flatten(overrides(args))
