@@ -130,8 +130,7 @@ def measure(
     steps = per_iter * counted
     ppo = steps / wall
     raw_sps = num_envs * n / dt
-    _, lo, hi = t_interval(ratios)  # nan, nan from one counted iteration: reported as None
-    lo, hi = (lo, hi) if len(ratios) > 1 else (None, None)
+    lo, hi = t_interval(ratios)[1:] if len(ratios) > 1 else (None, None)  # one iteration: no interval
     return {
         "backend": backend,
         "device": device,

@@ -177,9 +177,7 @@ class AssistController:
         ids = resolve_env_ids(env_ids, self.num_envs)
         check_gains(gains, len(ids))
         was = self.active[ids].copy()
-        self.gains.kp[ids] = gains.kp
-        self.gains.kv[ids] = gains.kv
-        self.gains.limit[ids] = gains.limit
+        self.gains.put(ids, gains)
         self.active[ids] = gains.active()
         return ids[was & ~self.active[ids]]
 

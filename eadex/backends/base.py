@@ -166,6 +166,10 @@ class AssistGains:
         """The sub-batch ``env_ids``."""
         return AssistGains(self.kp[env_ids], self.kv[env_ids], self.limit[env_ids])
 
+    def put(self, env_ids: np.ndarray, gains: AssistGains) -> None:
+        """Write ``gains`` (one row per entry of ``env_ids``) into rows ``env_ids``, in place."""
+        self.kp[env_ids], self.kv[env_ids], self.limit[env_ids] = gains.kp, gains.kv, gains.limit
+
     def active(self) -> np.ndarray:
         """(N,) bool: whether the env gets any assistance (some DoF with a gain and a limit > 0)."""
         return np.any(((self.kp > 0) | (self.kv > 0)) & (self.limit > 0), axis=1)

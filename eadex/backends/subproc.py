@@ -339,7 +339,7 @@ class SubprocBackend(Lifecycle):
         ids = resolve_env_ids(env_ids, self.num_envs)
         check_gains(gains, len(ids))
         self._scatter("set_object_assist_gains", ids, gains)
-        self._gains.kp[ids], self._gains.kv[ids], self._gains.limit[ids] = gains.kp, gains.kv, gains.limit
+        self._gains.put(ids, gains)
 
     def seed(self, seed: int) -> None:  # the workers' generators, not Lifecycle's own
         """Reseed every worker's backend generator with ``seed``."""
