@@ -506,7 +506,8 @@ def test_train_speed_json_rows(tmp_path: Path, capsys: pytest.CaptureFixture[str
     rows = [json.loads(ln) for ln in capsys.readouterr().out.splitlines() if ln.strip()]  # nothing but rows
     assert [(r["num_envs"], r["update_threads"]) for r in rows] == [(2, 1), (2, 2)] and rows[0]["backend"] == "mujoco"
     assert rows[0]["ppo_steps_per_s"] > 0 and rows[0]["raw_steps_per_s"] > 0
-    assert 0 < rows[0]["ratio_ci_low"] < rows[0]["ratio_ci_high"]  # 2 counted iterations: their t-interval
+    lo, hi = rows[0]["ratio_ci_low"], rows[0]["ratio_ci_high"]  # 2 counted iterations: their t-interval,
+    assert lo < hi and (lo + hi) / 2 > 0  # centred on their mean ratio; t(0.975, 1) = 12.7 may reach below 0
     assert (tmp_path / "train_speed.md").is_file()
 
 
