@@ -12,10 +12,11 @@ one process); the functions the workers run are this module's, imported there by
 from __future__ import annotations
 
 import copy
-import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
+
+from eadex.cores import usable_cores
 
 
 def raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, Callable[[], None]]:
@@ -46,7 +47,7 @@ def raw_steppers(sim: Any, substeps: int, threaded: bool = True) -> dict[str, Ca
                     mujoco.mj_step(model, d)
 
         out["raw"] = serial
-        nthreads = max(1, min(os.cpu_count() or 1, len(datas)))
+        nthreads = max(1, min(usable_cores(), len(datas)))
         if nthreads > 1 and threaded:
             pool = ThreadPoolExecutor(nthreads)
             bounds = [len(datas) * i // nthreads for i in range(nthreads + 1)]

@@ -87,6 +87,7 @@ from _grid_tasks import (  # noqa: E402
 
 from eadex import hands, objects  # noqa: E402
 from eadex.checkpoints import CheckpointStore  # noqa: E402
+from eadex.cores import usable_cores  # noqa: E402
 
 __all__ = [
     "ARCTIC_SEQUENCES",
@@ -444,7 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="ARCTIC runs without DexMachina's object curriculum (annealing vs fixed weights alone)",
     )
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local Ray CPUs (one run each)")
+    ap.add_argument("--workers", type=int, default=usable_cores(), help="local Ray CPUs (one run each)")
     ap.add_argument("--address", default=None, help="Ray cluster address (default: start Ray locally)")
     ap.add_argument("--out", type=Path, default=Path("results/grid"))
     ap.add_argument(

@@ -33,7 +33,6 @@ import contextlib
 import io
 import json
 import math
-import os
 import shutil
 import sys
 import time
@@ -50,6 +49,7 @@ from tensordict import TensorDict
 from eadex import config_args, rsl_rl_compat
 from eadex.backends.base import AssistGains
 from eadex.checkpoints import CheckpointError, CheckpointStore
+from eadex.cores import usable_cores
 from eadex.env import EaDexEnv
 from eadex.io import atomic_write_text
 from eadex.rewards.annealing import AnnealingConfig, DemoAnnealer
@@ -382,7 +382,7 @@ class Trainer:
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)  # w^(e+1), for the next rollout
         self._success_window = (self._success_window + rollout.successes)[-200:]
         self._pending = (rollout, mean_len, bool(annealed))
-        torch.set_num_threads(self.cfg.update_threads or os.cpu_count() or 1)  # for rsl-rl's PPO update, next
+        torch.set_num_threads(self.cfg.update_threads or usable_cores())  # for rsl-rl's PPO update, next
         self._set_actor_frozen(self.iteration < self.cfg.ppo.warmup_iterations(self.cfg.iterations))
         cur = self.curriculum
         if cur is not None:

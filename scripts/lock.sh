@@ -29,5 +29,5 @@ mv requirements.lock.new requirements.lock
 echo "lock: wrote requirements.lock ($(grep -c '==' requirements.lock) pins)"
 if [ -z "${EADEX_LOCK_NO_TEST:-}" ]; then
   bash scripts/setup.sh
-  .venv/bin/python -m pytest -q tests
+  .venv/bin/python -m pytest -q -n auto tests
 fi

@@ -6,6 +6,7 @@ tmp dir (same conventions as the built-ins) for checks that need exact control o
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -14,9 +15,11 @@ import numpy as np
 import pytest
 import trimesh
 
+from eadex.backends import auto_workers
 from eadex.backends._mjcf_build import LIMIT_SOLREF, MIMIC_SOLREF
 from eadex.backends.base import MAX_QVEL
 from eadex.backends.mujoco_backend import MujocoBackend, normal_forces
+from eadex.cores import usable_cores
 from eadex.hands.config import HandConfig, Mimic, PDGains
 from eadex.math3d import axis_angle_to_quat, quat_conj, quat_mul, quat_to_axis_angle
 from eadex.objects.config import ObjectConfig
@@ -299,6 +302,24 @@ def test_threads_match_serial(tiny_spec: SceneSpec) -> None:
     np.testing.assert_array_equal(a.get_state().object_pos, s.get_state().object_pos)
     a.close()
     s.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs Linux CPU affinity")
+def test_default_threads_follow_cpu_affinity(tiny_spec: SceneSpec) -> None:
+    """Under ``taskset`` (one allowed core) the default step pool and worker count are one, not the
+    machine's core count: every default counts :func:`eadex.cores.usable_cores`."""
+    allowed = os.sched_getaffinity(0)
+    try:
+        os.sched_setaffinity(0, {min(allowed)})
+        assert usable_cores() == 1 and auto_workers("pybullet", 64) == 1
+        b = MujocoBackend(tiny_spec, 4)
+        assert b._nthreads == 1 and b._pool is None
+        b.close()
+    finally:
+        os.sched_setaffinity(0, allowed)
+    b = MujocoBackend(tiny_spec, 4)
+    assert usable_cores() == len(allowed) and b._nthreads == min(len(allowed), 4)  # restored
+    b.close()
 
 
 def test_set_state_makes_history_irrelevant(tiny_spec: SceneSpec) -> None:

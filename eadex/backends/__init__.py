@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import importlib
-import os
 from typing import Any
 
 from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimBackend, SimState
+from eadex.cores import usable_cores
 from eadex.scene import SceneSpec
 
 #: backend name -> "module:Class"
@@ -53,8 +53,7 @@ def auto_workers(name: str, num_envs: int) -> int:
     :data:`ENVS_PER_WORKER` envs."""
     if not getattr(backend_class(name), "GIL_BOUND", False):
         return 1
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return max(1, min(cores, num_envs // ENVS_PER_WORKER))
+    return max(1, min(usable_cores(), num_envs // ENVS_PER_WORKER))
 
 
 def make(name: str, spec: SceneSpec, num_envs: int = 1, workers: int | None = None, **kwargs: Any) -> SimBackend:

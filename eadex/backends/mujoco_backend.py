@@ -29,7 +29,6 @@ MuJoCo's autoreset is disabled in the model, so a diverged env keeps its garbage
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
 
@@ -49,6 +48,7 @@ from eadex.backends.base import (
     resolve_env_ids,
     target_columns,
 )
+from eadex.cores import usable_cores
 from eadex.math3d import quat_conj, quat_rotate
 from eadex.scene import SceneSpec
 
@@ -101,7 +101,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._out_qp, self._out_qv = np.zeros((n, m.nq)), np.zeros((n, m.nv))
         self._out_xpos, self._out_xquat = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4))
         self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
-        nthreads = num_threads if num_threads is not None else min(os.cpu_count() or 1, self.num_envs)
+        nthreads = num_threads if num_threads is not None else min(usable_cores(), self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
         # the calling thread steps the first chunk itself: one pool thread fewer to wake per call
         self._pool = ThreadPoolExecutor(self._nthreads - 1) if self._nthreads > 1 else None
