@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import re
+import threading
+import time
 from pathlib import Path
 
 import mujoco
@@ -302,6 +304,30 @@ def test_threads_match_serial(tiny_spec: SceneSpec) -> None:
     np.testing.assert_array_equal(a.get_state().object_pos, s.get_state().object_pos)
     a.close()
     s.close()
+
+
+def test_pool_steals_from_a_slow_chunk(tiny_spec: SceneSpec) -> None:
+    """The step pool balances by work stealing: while the calling thread is slow on its own chunk,
+    the pool thread, done with its chunk, takes envs from the back of the caller's. Every env is
+    still run exactly once, for all envs and for a subset of ids."""
+    b = MujocoBackend(tiny_spec, 8, num_threads=2)
+    main, seen = threading.get_ident(), []
+
+    def fn(envs: tuple[int, ...]) -> None:
+        for i in envs:
+            if i < 4:  # the calling thread's chunk is slow
+                time.sleep(0.05)
+            seen.append((i, threading.get_ident() == main))
+
+    try:
+        b._run(fn)
+        assert sorted(i for i, _ in seen) == list(range(8))
+        assert any(not on_main for i, on_main in seen if i < 4), seen  # the pool stole from the caller
+        seen.clear()
+        b._run(fn, np.array([6, 1, 5]))
+        assert sorted(i for i, _ in seen) == [1, 5, 6]
+    finally:
+        b.close()
 
 
 @pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs Linux CPU affinity")

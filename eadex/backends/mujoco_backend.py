@@ -1,7 +1,7 @@
 """MuJoCo implementation of :class:`~eadex.backends.base.SimBackend`: one MjModel, one MjData per env.
 
-``step()`` runs ``spec.substeps`` ``mj_step`` per env, one env chunk per core: the calling thread
-steps the first, a thread pool the others (``mj_step`` releases the GIL). Each worker copies its
+``step()`` runs ``spec.substeps`` ``mj_step`` per env on every core: the calling thread and a
+thread pool take envs from one shared queue (``mj_step`` releases the GIL). Each worker copies its
 env's new qpos/qvel, body poses and warning counters into batched arrays right after stepping it
 (while they are in its core's cache); those serve ``get_state``, ``link_poses`` and the divergence
 test until the state changes. Free-joint angular velocity is body-local in MuJoCo and world frame
@@ -29,6 +29,7 @@ MuJoCo's autoreset is disabled in the model, so a diverged env keeps its garbage
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
 
@@ -103,10 +104,9 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
         nthreads = num_threads if num_threads is not None else min(usable_cores(), self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
-        # the calling thread steps the first chunk itself: one pool thread fewer to wake per call
+        # the calling thread works beside the pool: one pool thread fewer to wake per call
         self._pool = ThreadPoolExecutor(self._nthreads - 1) if self._nthreads > 1 else None
-        bounds = np.linspace(0, self.num_envs, self._nthreads + 1).astype(int)
-        self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(self._nthreads)]
+        self._all_ids = list(range(self.num_envs))
         self._rng = np.random.default_rng(spec.seed)
         self._assist = AssistController(spec, self.num_envs)
         self._closed = False
@@ -228,22 +228,41 @@ class MujocoBackend(Lifecycle, AssistMixin):
             mujoco.mj_forward(m, self._datas[i])
 
     def _run(self, fn: Callable[[Sequence[int]], None], ids: np.ndarray | None = None) -> None:
-        """Apply ``fn`` to chunks of the env ids (all envs by default), in the pool when there is one."""
-        if ids is None:
-            chunks: list[Sequence[int]] = list(self._chunks)
-        else:
-            chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
-        if self._pool is None or len(chunks) < 2:
-            for c in chunks:
-                fn(c)
-        else:  # the pool takes the other chunks, this thread the first; then every result is awaited
-            rest = [self._pool.submit(fn, c) for c in chunks[1:]]
-            try:
-                fn(chunks[0])
-            finally:
-                wait(rest)  # no chunk is still running when this returns or raises
-            for f in rest:
-                f.result()
+        """Apply ``fn`` to the env ids (all envs by default), in the pool when there is one.
+
+        Work stealing: the ids are split into one contiguous chunk per thread (the calling thread
+        takes the first); each thread steps its own chunk from the front, then takes envs from the
+        back of the others' until none is left. Balanced, every thread steps the same envs every
+        call (their MjData stay in its core's cache); unbalanced (contacts, another job on a core),
+        the call still ends within about one env's step of the ideal. The static split alone waited
+        ~2 ms per control step at 64 envs on this project's 2-core VM for the slower chunk
+        (``benchmarks/README.md``). Envs own their MjData, so which thread steps an env changes
+        nothing in its result."""
+        order = self._all_ids if ids is None else np.asarray(ids).tolist()
+        k = min(self._nthreads, len(order))
+        if self._pool is None or k < 2:
+            fn(order)
+            return
+        bounds = np.linspace(0, len(order), k + 1).astype(int)
+        queues = [deque(order[bounds[t] : bounds[t + 1]]) for t in range(k)]  # pops are atomic
+
+        def drain(t: int) -> None:
+            others = queues[t + 1 :] + queues[:t]
+            for take in [queues[t].popleft] + [q.pop for q in others]:  # own front, then the others' backs
+                while True:
+                    try:
+                        i = take()
+                    except IndexError:  # empty: another thread may have taken its last env
+                        break
+                    fn((i,))
+
+        rest = [self._pool.submit(drain, t) for t in range(1, k)]
+        try:
+            drain(0)
+        finally:
+            wait(rest)  # no env is still stepping when this returns or raises
+        for f in rest:
+            f.result()
 
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
