@@ -1,0 +1,43 @@
+import sys, time, types, tempfile
+from dataclasses import replace
+from pathlib import Path
+sys.path.insert(0, "/work/main/benchmarks")
+import _common as C
+import numpy as np
+from concurrent.futures import wait
+from eadex.train import TrainConfig, Trainer, default_annealing
+n = 64; R = int(sys.argv[1])
+demo = C.load_demo("allegro", "box", C.default_demo_kind())
+tmp = tempfile.mkdtemp(); demo.save(Path(tmp) / "demo.npz")
+cfg = TrainConfig(hand="allegro", object="box", backend="mujoco", num_envs=n, iterations=10**4, seed=0)
+cfg = replace(cfg, demo_path=str(Path(tmp)/"demo.npz"), annealing=default_annealing(cfg.task.rewards), update_threads=0, compile_step=True)
+with C.quiet_stdout():
+    tr = Trainer(cfg, Path(tmp)/"run")
+sim = tr.env.sim
+while not hasattr(sim, "_run"): sim = getattr(sim, "_sim", None) or getattr(sim, "sim", None) or sim._backend
+bounds = np.linspace(0, sim.num_envs, sim._nthreads + 1).astype(int)
+chunks_all = [range(bounds[i], bounds[i + 1]) for i in range(sim._nthreads)]
+def run_static(self, fn, ids=None):
+    if ids is None: chunks = list(chunks_all)
+    else: chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
+    if self._pool is None or len(chunks) < 2:
+        for c in chunks: fn(c)
+    else:
+        rest = [self._pool.submit(fn, c) for c in chunks[1:]]
+        try: fn(chunks[0])
+        finally: wait(rest)
+        for f in rest: f.result()
+dyn = sim._run; stat = types.MethodType(run_static, sim)
+with C.quiet_stdout():
+    tr.train_iteration(); tr.train_iteration()
+res = {"static": [], "steal": []}
+for r in range(R):
+    for name, f in (("static", stat), ("steal", dyn)) if r % 2 == 0 else (("steal", dyn), ("static", stat)):
+        sim._run = f
+        with C.quiet_stdout():
+            t = time.perf_counter(); tr.train_iteration(); res[name].append(time.perf_counter() - t)
+s, d = np.array(res["static"]), np.array(res["steal"])
+diff = s / d - 1  # rate gain
+from scipy import stats
+m, sd = diff.mean(), diff.std(ddof=1); h = stats.t.ppf(0.975, len(diff)-1) * sd / np.sqrt(len(diff))
+print(f"PPO iteration s: static {s.mean():.3f} steal {d.mean():.3f}; PPO steps/s paired gain {m*100:+.1f}% [{(m-h)*100:+.1f}, {(m+h)*100:+.1f}], {R} pairs")

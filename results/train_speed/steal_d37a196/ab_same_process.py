@@ -1,0 +1,42 @@
+import sys, time, types
+sys.path.insert(0, "/work/main/benchmarks")
+import _common as C
+import torch, numpy as np
+from concurrent.futures import wait
+from eadex.env import EaDexEnv
+torch.set_num_threads(1)
+n = int(sys.argv[1]); T = float(sys.argv[2]); R = int(sys.argv[3])
+demo = C.load_demo("allegro", "box", C.default_demo_kind())
+env = EaDexEnv(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=n, seed=0, compile_step=True)
+sim = env.sim
+while not hasattr(sim, "_run"): sim = getattr(sim, "_sim", None) or getattr(sim, "sim", None) or sim._backend
+bounds = np.linspace(0, sim.num_envs, sim._nthreads + 1).astype(int)
+chunks_all = [range(bounds[i], bounds[i + 1]) for i in range(sim._nthreads)]
+def run_static(self, fn, ids=None):
+    if ids is None: chunks = list(chunks_all)
+    else: chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
+    if self._pool is None or len(chunks) < 2:
+        for c in chunks: fn(c)
+    else:
+        rest = [self._pool.submit(fn, c) for c in chunks[1:]]
+        try: fn(chunks[0])
+        finally: wait(rest)
+        for f in rest: f.result()
+dyn = sim._run; stat = types.MethodType(run_static, sim)
+env.reset(); g = torch.Generator().manual_seed(0)
+acts = [0.3*torch.randn(n, env.action_dim, generator=g) for _ in range(64)]
+for k in range(5): env.step(acts[k])
+res = {"static": [], "steal": []}
+for r in range(R):
+    for name, f in (("static", stat), ("steal", dyn)) if r % 2 == 0 else (("steal", dyn), ("static", stat)):
+        sim._run = f
+        t = time.perf_counter(); k = 0
+        while time.perf_counter() - t < T:
+            env.step(acts[k % 64]); k += 1
+        res[name].append(n*k/(time.perf_counter()-t))
+s, d = np.array(res["static"]), np.array(res["steal"])
+diff = d / s - 1
+m, sd = diff.mean(), diff.std(ddof=1)
+from scipy import stats
+h = stats.t.ppf(0.975, len(diff)-1) * sd / np.sqrt(len(diff))
+print(f"n={n} static {s.mean():.0f} steal {d.mean():.0f}  paired rel gain {m*100:+.1f}% [{(m-h)*100:+.1f}, {(m+h)*100:+.1f}] over {R} rounds")
