@@ -1,5 +1,8 @@
+# Record of the measurement in ../../../benchmarks/README.md ("Inside the compiled call"). Run from the repo root:
+#   python results/env_overhead/compiled_call/profile_compiled_post_step.py 1
 import sys, time
-sys.path.insert(0, "/work/main/benchmarks")
+from pathlib import Path as _P
+sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
 import _common as C
 import torch, numpy as np, mujoco
 from eadex.env import EaDexEnv

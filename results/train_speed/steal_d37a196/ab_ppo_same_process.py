@@ -1,7 +1,9 @@
+# RESULT.md section 3. Run from the repo root: python results/train_speed/steal_d37a196/ab_ppo_same_process.py 20
 import sys, time, types, tempfile
 from dataclasses import replace
 from pathlib import Path
-sys.path.insert(0, "/work/main/benchmarks")
+from pathlib import Path as _P
+sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
 import _common as C
 import numpy as np
 from concurrent.futures import wait

@@ -1,5 +1,7 @@
+# Protocol step 1 (PROTOCOL.md). Run from the repo root: python results/train_speed/steal_d37a196/ab_same_process.py 64 1.5 20
 import sys, time, types
-sys.path.insert(0, "/work/main/benchmarks")
+from pathlib import Path as _P
+sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
 import _common as C
 import torch, numpy as np
 from concurrent.futures import wait
