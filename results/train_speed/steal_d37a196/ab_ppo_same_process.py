@@ -4,9 +4,10 @@ from dataclasses import replace
 from pathlib import Path
 from pathlib import Path as _P
 sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
+sys.path.insert(0, str(_P(__file__).resolve().parent))
+from static_pool import mujoco_backend_of, schedulers
 import _common as C
 import numpy as np
-from concurrent.futures import wait
 from eadex.train import TrainConfig, Trainer, default_annealing
 n = 64; R = int(sys.argv[1])
 demo = C.load_demo("allegro", "box", C.default_demo_kind())
@@ -15,21 +16,8 @@ cfg = TrainConfig(hand="allegro", object="box", backend="mujoco", num_envs=n, it
 cfg = replace(cfg, demo_path=str(Path(tmp)/"demo.npz"), annealing=default_annealing(cfg.task.rewards), update_threads=0, compile_step=True)
 with C.quiet_stdout():
     tr = Trainer(cfg, Path(tmp)/"run")
-sim = tr.env.sim
-while not hasattr(sim, "_run"): sim = getattr(sim, "_sim", None) or getattr(sim, "sim", None) or sim._backend
-bounds = np.linspace(0, sim.num_envs, sim._nthreads + 1).astype(int)
-chunks_all = [range(bounds[i], bounds[i + 1]) for i in range(sim._nthreads)]
-def run_static(self, fn, ids=None):
-    if ids is None: chunks = list(chunks_all)
-    else: chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
-    if self._pool is None or len(chunks) < 2:
-        for c in chunks: fn(c)
-    else:
-        rest = [self._pool.submit(fn, c) for c in chunks[1:]]
-        try: fn(chunks[0])
-        finally: wait(rest)
-        for f in rest: f.result()
-dyn = sim._run; stat = types.MethodType(run_static, sim)
+sim = mujoco_backend_of(tr.env.sim)
+stat, dyn = schedulers(sim)
 with C.quiet_stdout():
     tr.train_iteration(); tr.train_iteration()
 res = {"static": [], "steal": []}

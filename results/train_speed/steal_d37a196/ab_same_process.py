@@ -2,29 +2,17 @@
 import sys, time, types
 from pathlib import Path as _P
 sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
+sys.path.insert(0, str(_P(__file__).resolve().parent))
+from static_pool import mujoco_backend_of, schedulers
 import _common as C
 import torch, numpy as np
-from concurrent.futures import wait
 from eadex.env import EaDexEnv
 torch.set_num_threads(1)
 n = int(sys.argv[1]); T = float(sys.argv[2]); R = int(sys.argv[3])
 demo = C.load_demo("allegro", "box", C.default_demo_kind())
 env = EaDexEnv(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=n, seed=0, compile_step=True)
-sim = env.sim
-while not hasattr(sim, "_run"): sim = getattr(sim, "_sim", None) or getattr(sim, "sim", None) or sim._backend
-bounds = np.linspace(0, sim.num_envs, sim._nthreads + 1).astype(int)
-chunks_all = [range(bounds[i], bounds[i + 1]) for i in range(sim._nthreads)]
-def run_static(self, fn, ids=None):
-    if ids is None: chunks = list(chunks_all)
-    else: chunks = [c.tolist() for c in np.array_split(np.asarray(ids), self._nthreads) if len(c)]
-    if self._pool is None or len(chunks) < 2:
-        for c in chunks: fn(c)
-    else:
-        rest = [self._pool.submit(fn, c) for c in chunks[1:]]
-        try: fn(chunks[0])
-        finally: wait(rest)
-        for f in rest: f.result()
-dyn = sim._run; stat = types.MethodType(run_static, sim)
+sim = mujoco_backend_of(env.sim)
+stat, dyn = schedulers(sim)
 env.reset(); g = torch.Generator().manual_seed(0)
 acts = [0.3*torch.randn(n, env.action_dim, generator=g) for _ in range(64)]
 for k in range(5): env.step(acts[k])
