@@ -1,7 +1,8 @@
 """MuJoCo implementation of :class:`~eadex.backends.base.SimBackend`: one MjModel, one MjData per env.
 
 ``step()`` runs ``spec.substeps`` ``mj_step`` per env on every core: the calling thread and a
-thread pool take envs from one shared queue (``mj_step`` releases the GIL). Each worker copies its
+thread pool each step their own chunk of envs, then steal from the others' (``_run``; ``mj_step``
+releases the GIL). Each worker copies its
 env's new qpos/qvel, body poses and warning counters into batched arrays right after stepping it
 (while they are in its core's cache); those serve ``get_state``, ``link_poses`` and the divergence
 test until the state changes. Free-joint angular velocity is body-local in MuJoCo and world frame
