@@ -2,22 +2,11 @@
 #   python results/env_overhead/compiled_call/aoti_post_step.py 1
 import sys, time
 from pathlib import Path as _P
-sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
-import _common as C
-import torch, numpy as np
-from eadex.env import EaDexEnv
-torch.set_num_threads(1)
+sys.path.insert(0, str(_P(__file__).resolve().parent))
+import numpy as np, torch, mujoco
+from _capture import captured_post_step
 n = int(sys.argv[1])
-demo = C.load_demo("allegro", "box", C.default_demo_kind())
-env = EaDexEnv(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=n, seed=0)
-env.reset()
-captured = {}
-orig = env._post_step
-def cap(*a):
-    captured["a"] = a; return orig(*a)
-env._post_step = cap
-env.step(torch.zeros(n, env.action_dim))
-args = captured["a"]
+env, args = captured_post_step(n)
 print([type(x).__name__ for x in args])
 f = env.math.post_step
 from eadex.backends.device_view import StateTensors

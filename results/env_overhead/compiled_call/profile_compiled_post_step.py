@@ -2,22 +2,11 @@
 #   python results/env_overhead/compiled_call/profile_compiled_post_step.py 1
 import sys, time
 from pathlib import Path as _P
-sys.path.insert(0, str(_P(__file__).resolve().parents[3] / "benchmarks"))  # run from the repo root
-import _common as C
-import torch, numpy as np, mujoco
-from eadex.env import EaDexEnv
-torch.set_num_threads(1)
+sys.path.insert(0, str(_P(__file__).resolve().parent))
+import numpy as np, torch, mujoco
+from _capture import captured_post_step
 n = int(sys.argv[1])
-demo = C.load_demo("allegro", "box", C.default_demo_kind())
-env = EaDexEnv(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=n, seed=0, compile_step=False)
-env.reset()
-captured = {}
-orig = env._post_step
-def cap(*a):
-    captured["a"] = a; return orig(*a)
-env._post_step = cap
-env.step(torch.zeros(n, env.action_dim))
-args = captured["a"]
+env, args = captured_post_step(n)
 f = env.math.post_step
 fA = torch.compile(f, dynamic=False)
 fB = torch.compile(f, dynamic=False, options={"cpp_wrapper": True})
