@@ -20,18 +20,14 @@ def wrap(obj, name, key):
     def g(*a, **k):
         t = time.perf_counter(); r = f(*a, **k); acc[key] = acc.get(key, 0) + time.perf_counter() - t; return r
     setattr(obj, name, g)
-wrap(tr.env.sim, "step", "physics")
-wrap(tr.env.sim, "contacts", "contacts")
-wrap(tr.env, "step", "env.step")
-wrap(tr.vec, "step", "vec.step")
-wrap(tr.env, "_reset_envs", "reset")
-wrap(tr.env, "_post_step", "post")
-wrap(tr.env.sim, "link_poses", "links")
-wrap(tr.env.sim, "get_state", "state")
-wrap(tr.alg, "act", "act")
-wrap(tr.alg, "process_env_step", "process")
-wrap(tr.alg, "update", "update")
-wrap(tr.alg, "compute_returns", "returns")
+PARTS = (  # (object, method, label): the calls timed
+    (tr.env.sim, "step", "physics"), (tr.env.sim, "contacts", "contacts"), (tr.env, "step", "env.step"),
+    (tr.vec, "step", "vec.step"), (tr.env, "_reset_envs", "reset"), (tr.env, "_post_step", "post"),
+    (tr.env.sim, "link_poses", "links"), (tr.env.sim, "get_state", "state"), (tr.alg, "act", "act"),
+    (tr.alg, "process_env_step", "process"), (tr.alg, "update", "update"), (tr.alg, "compute_returns", "returns"),
+)
+for obj, name, key in PARTS:
+    wrap(obj, name, key)
 with C.quiet_stdout(): tr.train_iteration(); tr.train_iteration()
 acc.clear()
 K = 8
@@ -39,4 +35,4 @@ t = time.perf_counter()
 with C.quiet_stdout():
     for _ in range(K): tr.train_iteration()
 tot = time.perf_counter() - t
-print(f"ut={ut} {sys.argv[2]} n={n}: iteration {tot/K*1e3:.0f} ms;", " ".join(f"{k} {v/K*1e3:.0f}" for k, v in acc.items()), f"steps/s {K*32*n/tot:.0f}")
+print(f"ut={ut} {sys.argv[2]} n={n}: iteration {tot/K*1e3:.0f} ms;", " ".join(f"{k} {v/K*1e3:.0f}" for k, v in acc.items()), f"steps/s {K*tr.train_cfg['num_steps_per_env']*n/tot:.0f}")
