@@ -10,6 +10,7 @@ import os
 import re
 import threading
 import time
+from dataclasses import fields
 from pathlib import Path
 
 import mujoco
@@ -19,7 +20,7 @@ import trimesh
 
 from eadex.backends import auto_workers
 from eadex.backends._mjcf_build import LIMIT_SOLREF, MIMIC_SOLREF
-from eadex.backends.base import MAX_QVEL
+from eadex.backends.base import MAX_QVEL, SimState
 from eadex.backends.mujoco_backend import MujocoBackend, normal_forces
 from eadex.cores import usable_cores
 from eadex.hands.config import HandConfig, Mimic, PDGains
@@ -282,6 +283,28 @@ def test_contact_sign_and_position(tiny_spec: SceneSpec) -> None:
     np.testing.assert_allclose(p[:, 2], spec_top(tiny_spec), atol=2e-3)
     assert np.all(c.force[:, : len(b.hand_link_names)] == 0.0)
     b.close()
+
+
+def test_contacts_after_set_state_are_of_the_state_written(tiny_spec: SceneSpec) -> None:
+    """After ``set_state`` the written envs report the contacts of the state written (the stepping
+    threads' contact views of those envs are dropped), the others those of their last step."""
+    b, fresh = MujocoBackend(tiny_spec, 2), MujocoBackend(tiny_spec, 2)
+    for _ in range(30):
+        b.step()
+    resting = b.get_state()
+    before = b.contacts().force
+    assert np.any(before[1] != 0.0)  # the object rests on the platform
+    lifted = SimState(**{f.name: getattr(resting, f.name)[1:].copy() for f in fields(SimState)})
+    lifted.object_pos[:, 2] += 0.5
+    b.set_state(lifted, env_ids=np.array([1]))
+    after = b.contacts().force
+    np.testing.assert_array_equal(after[0], before[0])
+    assert np.all(after[1] == 0.0)
+    b.set_state(resting)
+    fresh.set_state(resting)
+    np.testing.assert_array_equal(b.contacts().force, fresh.contacts().force)
+    for x in (b, fresh):
+        x.close()
 
 
 def spec_top(spec: SceneSpec) -> float:
