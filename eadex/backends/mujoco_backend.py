@@ -4,9 +4,8 @@
 thread pool each step their own chunk of envs, then steal from the others' (``_run``; ``mj_step``
 releases the GIL). Each worker copies its
 env's new qpos/qvel, body poses and warning counters into batched arrays right after stepping it
-(while they are in its core's cache), and takes views of its contact arrays (:func:`raw_contacts`);
-those serve ``get_state``, ``link_poses``, ``contacts`` and the divergence test until the state
-changes. Free-joint angular velocity is body-local in MuJoCo and world frame
+(while they are in its core's cache); those serve ``get_state``, ``link_poses`` and the divergence
+test until the state changes. Free-joint angular velocity is body-local in MuJoCo and world frame
 in the protocol; it is converted both ways (an unchanged value round-trips bit-exactly through a
 batched cache). ``set_state`` resets each written env's MjData first (warm start, time, garbage of
 a diverged env) and keeps its PD targets, so a trajectory depends only on state and actions.
@@ -34,7 +33,6 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -105,7 +103,6 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._out_qp, self._out_qv = np.zeros((n, m.nq)), np.zeros((n, m.nv))
         self._out_xpos, self._out_xquat = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4))
         self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
-        self._out_con: list[RawContacts | None] = [None] * n  # per env; None = read at the next contacts()
         nthreads = num_threads if num_threads is not None else min(usable_cores(), self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
         # the calling thread works beside the pool: one pool thread fewer to wake per call
@@ -179,7 +176,6 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._qp = self._qv = self._xpos = self._xquat = None
         for i in ids:
             d = self._datas[i]
-            self._out_con[i] = None
             self._cache_local[i] = d.qvel[fd + 3 : fd + 6]
             self._cache_quat[i] = d.qpos[fq + 3 : fq + 7]
         self._cache_world[ids] = av
@@ -226,7 +222,6 @@ class MujocoBackend(Lifecycle, AssistMixin):
                 self._out_qp[i], self._out_qv[i] = d.qpos, d.qvel
                 self._out_xpos[i], self._out_xquat[i] = d.xpos, d.xquat
                 self._out_warn[i] = self._warn_views[i]
-                self._out_con[i] = raw_contacts(d)
 
     def _forward_range(self, envs: Sequence[int]) -> None:
         m = self.model
@@ -315,11 +310,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         def wanted(g: np.ndarray) -> np.ndarray:  # a hand/object-part body touching a target column
             return ((row[g[:, 1]] >= 0) & (col[g[:, 0]] >= 0)) | ((row[g[:, 0]] >= 0) & (col[g[:, 1]] >= 0))
 
-        raws = self._out_con
-        for i, raw in enumerate(raws):
-            if raw is None:
-                raws[i] = raw_contacts(self._datas[i])
-        env, g, fn, normal, pos = combine_contacts(self.model, raws, wanted)  # type: ignore[arg-type]
+        env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas, wanted)
         size = n * nb * nt
         force: np.ndarray = np.zeros((size, 3))
         wpos: np.ndarray = np.zeros((size, 3))
@@ -378,40 +369,18 @@ def batched_normal_forces(
     position (C, 3). Per env only the raw arrays are read; the arithmetic is one vectorised pass.
     ``wanted``: geom pairs (C, 2) -> bool (C,), the contacts to keep (all by default), applied
     before the force arithmetic so that only those are computed."""
-    return combine_contacts(m, [raw_contacts(d) for d in datas], wanted)
-
-
-#: one MjData's contact arrays as MuJoCo holds them: geom pairs (C, 2), efc_address (C,), dim (C,),
-#: frame (C, 9), position (C, 3) — views, valid until the data is stepped or written — and
-#: efc_force (nefc,); C = ``ncon`` (the first five are None when there is no contact)
-RawContacts = tuple[Any, Any, Any, Any, Any, np.ndarray]
-
-
-def raw_contacts(d: mujoco.MjData) -> RawContacts:
-    """The :data:`RawContacts` of ``d``: attribute reads only, no arithmetic (the stepping threads
-    take them right after ``mj_step``)."""
-    if d.ncon == 0:
-        return None, None, None, None, None, d.efc_force
-    con = d.contact
-    return con.geom, con.efc_address, con.dim, con.frame, con.pos, d.efc_force
-
-
-def combine_contacts(
-    m: mujoco.MjModel,
-    raws: Sequence[RawContacts],
-    wanted: Callable[[np.ndarray], np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`batched_normal_forces` of the :data:`RawContacts` of every env, in env order."""
     geoms, adrs, dims, frames, poss, efcs, counts = [], [], [], [], [], [], []
-    for geom_, adr_, dim_, frame_, pos_, efc_ in raws:
-        counts.append(0 if geom_ is None else len(geom_))
-        if geom_ is not None:
-            geoms.append(geom_)
-            adrs.append(adr_)
-            dims.append(dim_)
-            frames.append(frame_)
-            poss.append(pos_)
-        efcs.append(efc_)
+    for d in datas:
+        nc = d.ncon
+        counts.append(nc)
+        if nc:
+            con = d.contact
+            geoms.append(con.geom)
+            adrs.append(con.efc_address)
+            dims.append(con.dim)
+            frames.append(con.frame)
+            poss.append(con.pos)
+        efcs.append(d.efc_force)
     total = sum(counts)
     if total == 0:
         z = np.zeros((0, 3))

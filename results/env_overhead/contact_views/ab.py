@@ -1,5 +1,5 @@
-# Paired A/B of MuJoCo's contact reads: in the stepping threads (the backend now) against after the
-# step in the calling thread (before: batched_normal_forces over every MjData). Run from the repo root:
+# Paired A/B of MuJoCo's contact reads (needs the backend of 8b8ab1f, reverted after this measurement: README.md):
+# in the stepping threads against after the step in the calling thread. From the repo root at 8b8ab1f:
 #   python results/env_overhead/contact_views/ab.py [ROUNDS] [NUM_ENVS]
 # Two envs of the same scene and seed in one process (allegro x box, compiled step, random actions in
 # [-0.3, 0.3]); per round each runs 100 env steps, in alternating order. Reports env steps/s of both
