@@ -5,8 +5,17 @@ Every function broadcasts over leading dimensions.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+
+def _rotation() -> Any:
+    """scipy's ``Rotation``, imported on first use: a backend worker process needs none of scipy
+    (~40 MB resident; :mod:`eadex.backends.subproc`)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
 
 
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -73,35 +82,35 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     """(..., 4) wxyz -> (..., 3, 3) rotation matrices."""
     q = np.asarray(q, dtype=np.float64)
     shape = q.shape[:-1]
-    return Rotation.from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_matrix().reshape(*shape, 3, 3)
+    return _rotation().from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_matrix().reshape(*shape, 3, 3)
 
 
 def mat_to_quat(m: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices -> (..., 4) wxyz with w >= 0."""
     m = np.asarray(m, dtype=np.float64)
     shape = m.shape[:-2]
-    return quat_normalize(xyzw_to_wxyz(Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat()).reshape(*shape, 4))
+    return quat_normalize(xyzw_to_wxyz(_rotation().from_matrix(m.reshape(-1, 3, 3)).as_quat()).reshape(*shape, 4))
 
 
 def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle (rotation vector, rad) -> (..., 4) wxyz."""
     aa = np.asarray(aa, dtype=np.float64)
     shape = aa.shape[:-1]
-    return xyzw_to_wxyz(Rotation.from_rotvec(aa.reshape(-1, 3)).as_quat()).reshape(*shape, 4)
+    return xyzw_to_wxyz(_rotation().from_rotvec(aa.reshape(-1, 3)).as_quat()).reshape(*shape, 4)
 
 
 def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
     """(..., 4) wxyz -> (..., 3) rotation vector (angle in [0, π])."""
     q = np.asarray(q, dtype=np.float64)
     shape = q.shape[:-1]
-    return Rotation.from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_rotvec().reshape(*shape, 3)
+    return _rotation().from_quat(wxyz_to_xyzw(q.reshape(-1, 4))).as_rotvec().reshape(*shape, 3)
 
 
 def rpy_to_mat(rpy: np.ndarray) -> np.ndarray:
     """Wrist-joint angles (..., 3) -> R = Rx(roll) @ Ry(pitch) @ Rz(yaw) (chained joints x, y, z)."""
     rpy = np.asarray(rpy, dtype=np.float64)
     shape = rpy.shape[:-1]
-    return Rotation.from_euler("XYZ", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
+    return _rotation().from_euler("XYZ", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
 
 
 def rpy_to_quat(rpy: np.ndarray) -> np.ndarray:
@@ -121,14 +130,14 @@ def mat_to_rpy(m: np.ndarray) -> np.ndarray:
     """Inverse of :func:`rpy_to_mat` (intrinsic X-Y-Z angles)."""
     m = np.asarray(m, dtype=np.float64)
     shape = m.shape[:-2]
-    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_euler("XYZ").reshape(*shape, 3)
+    return _rotation().from_matrix(m.reshape(-1, 3, 3)).as_euler("XYZ").reshape(*shape, 3)
 
 
 def urdf_rpy_to_mat(rpy: np.ndarray) -> np.ndarray:
     """URDF ``<origin rpy>`` (fixed-axis roll, pitch, yaw) -> R = Rz(yaw) @ Ry(pitch) @ Rx(roll)."""
     rpy = np.asarray(rpy, dtype=np.float64)
     shape = rpy.shape[:-1]
-    return Rotation.from_euler("xyz", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
+    return _rotation().from_euler("xyz", rpy.reshape(-1, 3)).as_matrix().reshape(*shape, 3, 3)
 
 
 def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:

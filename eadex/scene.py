@@ -8,14 +8,26 @@ world frame (its base is the world origin), so wrist joint values are the palm's
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from eadex.hands.config import HandConfig
 from eadex.objects.config import ObjectConfig
-from eadex.urdf_model import URDFModel, load_urdf
+
+if TYPE_CHECKING:
+    from eadex.urdf_model import URDFModel
+
+#: a file as :func:`validate_scene` saw it: resolved path, size (bytes), modification time (ns)
+FileKey = tuple[str, int, int]
+
+#: URDFs this process builds without parsing them again (:func:`trust_validated`); empty except
+#: in a backend worker process, which is given what its parent validated
+_TRUSTED: set[FileKey] = set()
 
 
 @dataclass(frozen=True)
@@ -125,12 +137,55 @@ def make_scene(hand: str, obj: str, sides: tuple[str, ...] = ("left", "right"), 
     return SceneSpec(hands=hcfgs, object=objects.get(obj), **overrides)  # type: ignore[arg-type]
 
 
-def validate_scene(spec: SceneSpec) -> tuple[URDFModel, ...]:
-    """Validate every URDF a backend would load for ``spec``: the hands in order, then the object
-    (each against its own folder). FileNotFoundError says which hand or object lacks its URDF."""
+def scene_urdfs(spec: SceneSpec) -> list[Path]:
+    """Every URDF a backend loads for ``spec``: the hands in order, then the object."""
+    return [Path(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf]]
+
+
+def file_key(path: str | Path) -> FileKey:
+    """``path`` as :data:`FileKey` (it must exist)."""
+    st = os.stat(path)
+    return str(Path(path).resolve()), st.st_size, st.st_mtime_ns
+
+
+def _require_urdfs(spec: SceneSpec) -> None:
+    """FileNotFoundError naming the hand or object whose URDF is missing."""
     for h in spec.hands:
         if not Path(h.urdf).is_file():
             raise FileNotFoundError(f"{h.name}/{h.side}: hand URDF not found: {h.urdf}")
     if not Path(spec.object.urdf).is_file():
         raise FileNotFoundError(f"object {spec.object.name!r}: URDF not found: {spec.object.urdf}")
-    return tuple(load_urdf(p) for p in [*(h.urdf for h in spec.hands), spec.object.urdf])
+
+
+def load_scene_urdfs(spec: SceneSpec) -> tuple[URDFModel, ...]:
+    """Every URDF of ``spec`` (:func:`scene_urdfs`) parsed and validated by
+    :func:`eadex.urdf_model.load_urdf`, each against its own folder (for a backend that builds from
+    the parsed models)."""
+    _require_urdfs(spec)
+    from eadex.urdf_model import load_urdf  # yourdfpy and trimesh: imported only to parse
+
+    return tuple(load_urdf(p) for p in scene_urdfs(spec))
+
+
+def validate_scene(spec: SceneSpec) -> list[FileKey]:
+    """Validate every URDF a backend would load for ``spec`` as :func:`load_scene_urdfs` does and
+    return their :data:`FileKey` s. A file whose key this process trusts (:func:`trust_validated`)
+    is not parsed again."""
+    _require_urdfs(spec)
+    keys = []
+    for path in scene_urdfs(spec):
+        key = file_key(path)
+        if key not in _TRUSTED:
+            from eadex.urdf_model import load_urdf
+
+            load_urdf(path)
+        keys.append(key)
+    return keys
+
+
+def trust_validated(keys: Iterable[FileKey]) -> None:
+    """Let this process build from these files without parsing them again: another process of the
+    same user validated them as they are (:func:`validate_scene` returned ``keys``). A file changed
+    since has another key and is parsed again. Only :mod:`eadex.backends.subproc` workers call
+    this, so that they need neither yourdfpy nor trimesh (~50 MB resident, ~0.7 s of imports)."""
+    _TRUSTED.update(tuple(k) for k in keys)  # type: ignore[misc]

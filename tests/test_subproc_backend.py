@@ -19,7 +19,7 @@ from backend_helpers import require_backend, scene
 
 from eadex.backends import ENVS_PER_WORKER, auto_workers, backend_class, make
 from eadex.backends.base import AssistGains, SimBackend
-from eadex.backends.subproc import SubprocBackend
+from eadex.backends.subproc import SubprocBackend, worker_footprint
 
 
 def _same_run(a: SimBackend, b: SimBackend, steps: int = 24) -> None:
@@ -213,3 +213,15 @@ def test_auto_split_keeps_sapien_link_poses_on_one_path() -> None:
     from eadex.backends.sapien_backend import FK_MIN_ENVS
 
     assert ENVS_PER_WORKER >= FK_MIN_ENVS
+
+
+def test_pybullet_workers_need_no_urdf_parser_or_scipy() -> None:
+    """The owner validates the scene's URDFs, so a PyBullet worker imports neither yourdfpy and
+    trimesh nor scipy (nor torch): ~55 MB less resident per worker on this project's machine."""
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2)
+    try:
+        for f in b.map_workers(worker_footprint):
+            assert not {"yourdfpy", "trimesh", "scipy", "torch"} & set(f["packages"]), f["packages"]
+    finally:
+        b.close()

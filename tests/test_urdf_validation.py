@@ -17,12 +17,13 @@ from backend_helpers import require_backend
 from lxml import etree
 
 from eadex import hands, objects
+from eadex import scene as scene_mod
 from eadex.backends import make
 from eadex.cli import main as cli_main
 from eadex.demo.kinematics import Kinematics
 from eadex.objects.importer import load_object
 from eadex.paths import assets_dir
-from eadex.scene import SceneSpec
+from eadex.scene import SceneSpec, file_key, trust_validated, validate_scene
 from eadex.urdf_model import URDFError, inspect_urdf, load_urdf
 
 BACKENDS = ("mujoco", "pybullet", "sapien")
@@ -279,6 +280,34 @@ def test_pybullet_two_roots_no_segfault(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-c", _PYBULLET_SCRIPT, str(urdf)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 3, f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
     _assert_clear(r.stdout, urdf, expected)
+
+
+def test_trusted_files_are_not_parsed_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """validate_scene parses every URDF unless this process trusts its key (what a backend worker
+    is given by the process that validated the files); a file changed since is parsed again."""
+    urdf, expected = _variant(tmp_path, "two_roots")
+    spec = _scene(urdf)
+    monkeypatch.setattr(scene_mod, "_TRUSTED", set())  # this test's trust only
+    with pytest.raises(URDFError):
+        validate_scene(spec)
+    trust_validated([file_key(urdf)])
+    assert file_key(urdf) in validate_scene(spec)  # trusted as it is: not parsed
+    urdf.write_text(urdf.read_text() + "\n")  # another size: another key
+    with pytest.raises(URDFError) as e:
+        validate_scene(spec)
+    _assert_clear(str(e.value), urdf, expected)
+
+
+def test_split_backend_refuses_a_bad_urdf_before_any_worker(tmp_path: Path) -> None:
+    """A backend split over worker processes validates the scene in the calling process."""
+    require_backend("pybullet")
+    from eadex.backends import backend_class
+    from eadex.backends.subproc import SubprocBackend
+
+    urdf, expected = _variant(tmp_path, "two_roots")
+    with pytest.raises(URDFError) as e:
+        SubprocBackend(backend_class("pybullet"), _scene(urdf), 2, workers=2)
+    _assert_clear(str(e.value), urdf, expected)
 
 
 # ---------------------------------------------------------------- what ships, and the vendor hands, pass

@@ -26,6 +26,8 @@ The same law here, in the coordinates of the protocol's state:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from eadex.backends.base import ASSIST_DOFS, AssistGains, check_array, resolve_env_ids
@@ -156,12 +158,18 @@ class AssistController:
         n = int(num_envs)
         self.num_envs = n
         self.dt = float(spec.timestep)
-        self.inertia = ObjectInertia(spec)
+        self._spec = spec
         self.gains = AssistGains.zeros(n)
         self.active = np.zeros(n, dtype=bool)
         self.target_pos = np.tile(np.asarray(spec.initial_object_pos, dtype=np.float64), (n, 1))
         self.target_quat = np.tile(quat_normalize(np.asarray(spec.object_quat, dtype=np.float64)), (n, 1))
         self.target_angle = np.full(n, float(spec.object_angle))
+
+    @cached_property
+    def inertia(self) -> ObjectInertia:
+        """The object's rigid-body data, read from its URDF when assistance first acts: a run
+        without assistance parses nothing (a backend worker then needs no URDF parser)."""
+        return ObjectInertia(self._spec)
 
     def set_target(self, pos: np.ndarray, quat: np.ndarray, angle: np.ndarray, env_ids: np.ndarray | None) -> None:
         """Validate and store targets (see ``SimBackend.set_object_assist_target``)."""

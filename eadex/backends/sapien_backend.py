@@ -12,7 +12,7 @@ nothing clear, costs float32 precision through the world offsets, and couples en
 scenes keep every env independent and bit-identical for equal inputs. ``scene.step`` holds the
 GIL, so envs are stepped one after the other (a thread pool measured slower).
 
-Every URDF is validated by :func:`eadex.scene.validate_scene` before SAPIEN sees it.
+Every URDF is parsed and validated by :func:`eadex.scene.load_scene_urdfs` before SAPIEN sees it.
 
 Each scene holds: a ground plane (z = 0, collision only), the platform (static box), each hand
 (URDF, root link fixed at the world origin, ``<mimic>`` NOT turned into a tendon) and the object
@@ -97,7 +97,7 @@ from eadex.backends.base import (
 )
 from eadex.joints import JointLayout
 from eadex.math3d import cross, quat_rotate, quat_to_mat
-from eadex.scene import SceneSpec, validate_scene
+from eadex.scene import SceneSpec, load_scene_urdfs
 
 _COL = {name: i for i, name in enumerate(CONTACT_TARGETS)}
 #: from this many envs on, ``link_poses`` after a step is float64 forward kinematics of the packed
@@ -131,7 +131,7 @@ class SapienBackend(Lifecycle, AssistMixin):
         self.num_envs = int(num_envs)
         self._closed = False
         self._rng = np.random.default_rng(spec.seed)
-        self._models = validate_scene(spec)  # hands, then the object: refused before SAPIEN sees them
+        self._models = load_scene_urdfs(spec)  # hands, then the object: refused before SAPIEN sees them
         self._words = collision_words(spec, self._models)
         self._envs: list[SapienEnv] = []
         try:

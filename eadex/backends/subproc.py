@@ -21,6 +21,11 @@ The workers are fresh interpreters (``python -m eadex.backends.subproc FD``) tal
 private socket pair: no fork of a process whose threads (torch's, MuJoCo's pool) may hold locks,
 and no re-import of the caller's ``__main__``. Messages are pickles between this process and its
 own children, never read from a file. A worker sees EOF and exits when this process dies.
+The scene's URDFs are validated once, here (:func:`eadex.scene.validate_scene`: a bad file fails
+in this process, before any worker starts), and each worker trusts those files as they are
+(:func:`eadex.scene.trust_validated`). So a PyBullet worker imports no URDF parser, trimesh or
+scipy: 118 MB resident with 2 envs, against 172 MB when it parsed the files itself (the SAPIEN
+backend builds from the parsed models and still parses them).
 
 A worker that dies in ``step`` (the engine crashed, e.g. on a blown-up state) is detected and
 replaced, not propagated: a fresh worker is built, given back the PD targets and object
@@ -55,7 +60,7 @@ from eadex.backends.base import (
     checked_state,
     resolve_env_ids,
 )
-from eadex.scene import SceneSpec
+from eadex.scene import FileKey, SceneSpec, trust_validated, validate_scene
 
 #: seconds a reply may take before the worker is declared hung (a control step takes milliseconds)
 REPLY_TIMEOUT_S = 600.0
@@ -92,6 +97,8 @@ class SubprocBackend(Lifecycle):
         self._conns: list[Connection] = []
         self._procs: list[subprocess.Popen[bytes]] = []
         self._closed = False
+        # validated here, once: a bad URDF fails in this process, and the workers need no URDF parser
+        self._validated: list[FileKey] = validate_scene(spec)
         self.restarts = 0  #: workers restarted after dying in ``step`` (at most MAX_RESTARTS)
         try:
             for w in range(k):
@@ -128,7 +135,8 @@ class SubprocBackend(Lifecycle):
             self._procs.append(proc)
         else:
             self._conns[w], self._procs[w] = conn, proc
-        conn.send((self._backend, self.spec, int(self._bounds[w + 1] - self._bounds[w]), self._kwargs))
+        n = int(self._bounds[w + 1] - self._bounds[w])
+        conn.send((self._backend, self.spec, n, self._kwargs, self._validated))
 
     def _built(self, w: int) -> dict[str, Any]:
         """Worker ``w``'s reply to its build: the backend's names and limits (its error re-raised)."""
@@ -378,6 +386,15 @@ class SubprocBackend(Lifecycle):
 
 
 # ---------------------------------------------------------------------- worker side
+def worker_footprint(_sim: Any) -> dict[str, Any]:
+    """This worker's peak resident memory (MB, ``ru_maxrss``) and the top-level packages it has
+    imported (for :meth:`SubprocBackend.map_workers`: tests and benchmarks)."""
+    import resource
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+    return {"peak_rss_mb": peak, "packages": sorted({m.split(".")[0] for m in sys.modules})}
+
+
 def _error(e: BaseException) -> BaseException:
     """``e`` if it pickles (so the caller re-raises the same type), else a RuntimeError with its text."""
     try:
@@ -388,11 +405,12 @@ def _error(e: BaseException) -> BaseException:
 
 
 def serve(conn: Connection) -> None:
-    """Worker loop: build the backend of the first message (its class, pickled by reference), then
-    answer calls until ``close``."""
+    """Worker loop: build the backend of the first message (its class, pickled by reference; the
+    URDFs the owner validated are trusted as they are), then answer calls until ``close``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
-    backend, spec, n, kwargs = conn.recv()
+    backend, spec, n, kwargs, validated = conn.recv()
     try:
+        trust_validated(validated)
         sim: Any = backend(spec, n, **kwargs)
     except Exception as e:
         conn.send((False, _error(e)))
