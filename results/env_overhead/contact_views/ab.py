@@ -22,7 +22,7 @@ def backend_of(env):
     return b
 
 
-def old_step_range(self, envs, nstep=None, last=True):  # the step before the change: no contact views
+def old_step_range(self, envs, nstep=None, last=True):  # the step before 8b8ab1f (the library's again since c0898b3)
     m, datas = self.model, self._datas
     k = self.spec.substeps if nstep is None else nstep
     for i in envs:
