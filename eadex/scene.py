@@ -185,7 +185,8 @@ def validate_scene(spec: SceneSpec) -> list[FileKey]:
 
 def trust_validated(keys: Iterable[FileKey]) -> None:
     """Let this process build from these files without parsing them again: another process of the
-    same user validated them as they are (:func:`validate_scene` returned ``keys``). A file changed
-    since has another key and is parsed again. Only :mod:`eadex.backends.subproc` workers call
-    this, so that they need neither yourdfpy nor trimesh (~50 MB resident, ~0.7 s of imports)."""
+    same user validated them as they are (:func:`validate_scene` returned ``keys``). A URDF changed
+    since has another key and is parsed again; the mesh files it names are not checked again.
+    Only :mod:`eadex.backends.subproc` workers call this, so that they need neither yourdfpy nor
+    trimesh (~50 MB resident, ~0.7 s of imports)."""
     _TRUSTED.update(tuple(k) for k in keys)  # type: ignore[misc]
