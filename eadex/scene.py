@@ -189,4 +189,4 @@ def trust_validated(keys: Iterable[FileKey]) -> None:
     since has another key and is parsed again; the mesh files it names are not checked again.
     Only :mod:`eadex.backends.subproc` workers call this, so that they need neither yourdfpy nor
     trimesh (~50 MB resident, ~0.7 s of imports)."""
-    _TRUSTED.update(tuple(k) for k in keys)  # type: ignore[misc]
+    _TRUSTED.update(keys)

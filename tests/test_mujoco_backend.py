@@ -286,8 +286,9 @@ def test_contact_sign_and_position(tiny_spec: SceneSpec) -> None:
 
 
 def test_contacts_after_set_state_are_of_the_state_written(tiny_spec: SceneSpec) -> None:
-    """After ``set_state`` the written envs report the contacts of the state written (the stepping
-    threads' contact views of those envs are dropped), the others those of their last step."""
+    """After ``set_state`` the written envs report the contacts of the state written (its
+    ``mj_forward``), the others those of their last step: no contact data read before the write
+    survives it (a cache of contact arrays taken at the step would)."""
     b, fresh = MujocoBackend(tiny_spec, 2), MujocoBackend(tiny_spec, 2)
     for _ in range(30):
         b.step()
