@@ -153,6 +153,20 @@ def peak_rss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
     return total
 
 
+def pss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
+    """Summed proportional set size of live processes ``pids`` (MB; 0 where unreadable): each page
+    they share divided among the processes that map it, so the sum counts every page once."""
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/smaps_rollup") as f:
+                kb = next(int(line.split()[1]) for line in f if line.startswith("Pss:"))
+        except (OSError, StopIteration, ValueError, IndexError):
+            continue
+        total += kb / 1024.0
+    return total
+
+
 def current_rss_mb() -> float:
     """Current resident memory of this process (MB), from /proc when available, else the peak."""
     try:

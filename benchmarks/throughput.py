@@ -34,6 +34,14 @@ worker after another (the serial engine time of all envs, as for one process), t
 is not clocked (the clock sees this process only), and peak RSS is this process's plus the sum
 of the workers' peaks.
 
+Memory: ``peak_rss_mb`` sums resident sets, so a page that several processes share is counted in
+each of them. PyBullet's workers are forked from one template process that built their clients
+(:mod:`eadex.backends._fork_template`; Linux), so most of their pages are shared and that sum
+overstates what they hold. ``memory_mb`` counts each page once: this process's peak RSS plus the
+proportional set size (PSS: a shared page divided among the processes that map it) of the
+workers and the template process, summed after the timing. Where there are no workers the two are
+the same.
+
 ``--compile-step`` builds the env with ``compile_step=True`` (its per-step tensor math through
 ``torch.compile``, :mod:`eadex.step_math`; compiled before the timing, ``build_s`` includes it);
 the ``step`` column says which. Run both to compare them on the same machine.
@@ -77,6 +85,7 @@ COLUMNS = (
     "build_s",
     "rss_mb",
     "peak_rss_mb",
+    "memory_mb",
     "raw_engine",
     "error",
 )
@@ -99,6 +108,7 @@ MD_HEADS = {
     "backend_engine_share": "engine share backend",
     "build_s": "build (s)",
     "peak_rss_mb": "peak RSS (MB)",
+    "memory_mb": "memory (MB)",
 }
 
 
@@ -215,7 +225,7 @@ def measure(
     torch.set_num_threads(1)
     demo = C.load_demo(hand, obj, demo_kind)
     rss0 = C.current_rss_mb()
-    worker_peak = 0.0
+    worker_peak = worker_pss = 0.0
     clock = EngineClock(backend)
     t0 = time.perf_counter()
     env = EaDexEnv(
@@ -258,10 +268,13 @@ def measure(
             row[f"{key}_sps"] = v
         row["rss_mb"] = C.current_rss_mb() - rss0
         worker_peak = C.peak_rss_of_mb(workers)
+        template = getattr(sim, "template_pid", None)
+        worker_pss = C.pss_of_mb([*workers, *([] if template is None else [template])])
     finally:
         env.close()
         clock.remove()
     row["peak_rss_mb"] = C.peak_rss_mb() + worker_peak  # this process and its backend's workers
+    row["memory_mb"] = C.peak_rss_mb() + worker_pss if workers else row["peak_rss_mb"]  # each page once
     raw_sps = row.get("raw_sps")
     if raw_sps:
         row["env_over_raw"] = row["env_sps"] / raw_sps
@@ -352,6 +365,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"env {r['env_sps']:8.0f}  backend {r['backend_sps']:8.0f}  raw {C.fmt(r.get('raw_sps')):>8}  "
                 f"env/raw {C.fmt(r.get('env_over_raw'))}  engine share env {C.fmt(r.get('env_engine_share'))} "
                 f"backend {C.fmt(r.get('backend_engine_share'))}  peak {r['peak_rss_mb']:.0f} MB"
+                f"  memory {r['memory_mb']:.0f} MB"
             )
             print(f"{b:>11} {n:>4} envs on {r.get('device', '?')}: {msg}", flush=True)
     path = write_report(args.out, rows, args, machine_info(), skipped, time.time() - start)

@@ -3,9 +3,10 @@
 The identity test drives every protocol method (targets, steps, a state write and assistance
 across both workers, link poses, contacts, the divergence mask) on the split backend and on the
 in-process backend side by side and asserts bit-equal results: each env is the same independent
-simulation, so the in-process backend's contract suite carries over. The other tests cover what
+simulation, so the in-process backend's contract suite carries over; PyBullet both with workers
+forked from a template process (its default) and with fresh ones. The other tests cover what
 only the split adds: errors re-raised with the caller's shapes and the workers kept in step, a
-dead worker, close, and ``make``'s choice of workers.
+dead worker, close, ``make``'s choice of workers, and what forking buys and when it is refused.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 from backend_helpers import require_backend, scene
 
-from eadex.backends import ENVS_PER_WORKER, auto_workers, backend_class, make
+from eadex.backends import ENVS_PER_WORKER, _fork_template, auto_workers, backend_class, make
 from eadex.backends.base import AssistGains, SimBackend
 from eadex.backends.subproc import SubprocBackend, worker_footprint
 
@@ -56,14 +57,20 @@ def _same_run(a: SimBackend, b: SimBackend, steps: int = 24) -> None:
     np.testing.assert_array_equal(ca.position, cb.position)
 
 
-@pytest.mark.parametrize("name", ["pybullet", "sapien"])
-def test_split_envs_are_bit_identical_to_one_process(name: str) -> None:
+linux_only = pytest.mark.skipif(not _fork_template.usable(), reason="workers are forked on Linux only")
+
+
+@pytest.mark.parametrize(
+    ("name", "fork"), [pytest.param("pybullet", True, marks=linux_only), ("pybullet", False), ("sapien", None)]
+)
+def test_split_envs_are_bit_identical_to_one_process(name: str, fork: bool | None) -> None:
     require_backend(name)
     spec = scene()
     one = backend_class(name)(spec, 5)
-    split = SubprocBackend(backend_class(name), spec, 5, workers=2)  # 2 + 3 envs
+    split = SubprocBackend(backend_class(name), spec, 5, workers=2, fork=fork)  # 2 + 3 envs (two templates)
     try:
         assert split.workers == 2 and split.num_envs == 5
+        assert (split.template_pid is not None) == bool(fork)
         assert split.hand_joint_names == one.hand_joint_names
         np.testing.assert_array_equal(split.actuated_limits, one.actuated_limits)
         _same_run(one, split)
@@ -157,11 +164,17 @@ def test_dead_worker_outside_step_raises_and_ends_the_others() -> None:
     b.close()  # a no-op after the failure
 
 
-def test_close_ends_the_workers() -> None:
+@pytest.mark.parametrize("fork", [pytest.param(True, marks=linux_only), False])
+def test_close_ends_the_workers(fork: bool) -> None:
     require_backend("pybullet")
-    b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2)
+    b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2, fork=fork)
+    template = b._template
     b.close()
-    assert [p.returncode for p in b._procs] == [0, 0]
+    if fork:  # forked workers are the template's children: it reaps them, then ends itself
+        assert template is not None and template.returncode == 0
+        assert all(p.poll() is not None for p in b._procs)
+    else:
+        assert [p.returncode for p in b._procs] == [0, 0]
     with pytest.raises(RuntimeError, match="closed"):
         b.step()
 
@@ -171,7 +184,10 @@ def test_make_splits_only_gil_bound_backends() -> None:
     cores = len(os.sched_getaffinity(0))
     assert auto_workers("mujoco", 64) == 1  # mj_step releases the GIL: threads
     assert auto_workers("pybullet", ENVS_PER_WORKER - 1) == 1
-    assert auto_workers("pybullet", 64) == max(1, min(cores, 64 // ENVS_PER_WORKER))
+    split = max(1, min(cores, 64 // ENVS_PER_WORKER))
+    forked = _fork_template.usable() and split > 1  # then one forked worker per ENVS_PER_WORKER envs
+    assert auto_workers("pybullet", 64) == (64 // ENVS_PER_WORKER if forked else split)
+    assert auto_workers("sapien", 64) == split  # PhysX has threads of its own: fresh workers
     b = make("pybullet", scene(), 2, workers=1)
     try:
         assert type(b).__name__ == "PybulletBackend"
@@ -223,5 +239,51 @@ def test_pybullet_workers_need_no_urdf_parser_or_scipy() -> None:
     try:
         for f in b.map_workers(worker_footprint):
             assert not {"yourdfpy", "trimesh", "scipy", "torch"} & set(f["packages"]), f["packages"]
+    finally:
+        b.close()
+
+
+def _pss_mb(pids: list[int]) -> float:
+    """Summed proportional set size (shared pages divided among the processes that map them), MB."""
+    total = 0.0
+    for pid in pids:
+        with open(f"/proc/{pid}/smaps_rollup") as f:
+            total += next(int(line.split()[1]) for line in f if line.startswith("Pss:")) / 1024
+    return total
+
+
+@linux_only
+def test_forked_workers_keep_one_copy_of_what_they_never_write() -> None:
+    """Four single-env workers: forked from a template they hold together well under the memory of
+    four fresh ones (measured ~0.3 of it on this project's machine), after stepping with contacts."""
+    require_backend("pybullet")
+    use = {}
+    for fork in (True, False):
+        b = SubprocBackend(backend_class("pybullet"), scene(), 4, workers=4, fork=fork)
+        try:
+            lim = b.actuated_limits
+            for _ in range(10):
+                b.set_joint_targets(np.tile(lim.mean(axis=1), (4, 1)))
+                b.step()
+            b.contacts()
+            pids = list(b.worker_pids) + ([b.template_pid] if b.template_pid is not None else [])
+            use[fork] = _pss_mb(pids)
+        finally:
+            b.close()
+    assert use[True] < 0.6 * use[False], use
+
+
+@linux_only
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="OpenBLAS starts no second thread on one CPU")
+def test_a_template_that_would_fork_threads_starts_fresh_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With OpenBLAS allowed two threads the template process has a thread besides its own, so it
+    refuses to fork (a forked child could inherit a held lock): fresh workers, with a warning."""
+    require_backend("pybullet")
+    monkeypatch.setattr(_fork_template, "SINGLE_THREADED", {"OPENBLAS_NUM_THREADS": "2"})
+    with pytest.warns(RuntimeWarning, match="threads; forking it could copy a held lock"):
+        b = SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2, fork=True)
+    try:
+        assert b.template_pid is None and b.workers == 2
+        b.step()
     finally:
         b.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from eadex.backends import _fork_template
 from eadex.backends.base import CONTACT_TARGETS, ContactReport, SimBackend, SimState
 from eadex.cores import usable_cores
 from eadex.scene import SceneSpec
@@ -50,10 +51,17 @@ ENVS_PER_WORKER = 8
 def auto_workers(name: str, num_envs: int) -> int:
     """Worker processes ``make`` uses by default: 1 (in-process) unless the backend class says its
     engine holds the GIL (``GIL_BOUND``); then one per usable core, at most one per
-    :data:`ENVS_PER_WORKER` envs."""
-    if not getattr(backend_class(name), "GIL_BOUND", False):
+    :data:`ENVS_PER_WORKER` envs. Where its workers are forked from a template (``FORK_WORKERS``,
+    Linux; :mod:`eadex.backends._fork_template`), one per :data:`ENVS_PER_WORKER` envs instead:
+    each forked worker owns only the pages it writes, while the template's share of the memory
+    grows with the envs per worker (``benchmarks/README.md``, "Forked workers")."""
+    cls = backend_class(name)
+    if not getattr(cls, "GIL_BOUND", False):
         return 1
-    return max(1, min(usable_cores(), num_envs // ENVS_PER_WORKER))
+    k = max(1, min(usable_cores(), num_envs // ENVS_PER_WORKER))
+    if k > 1 and getattr(cls, "FORK_WORKERS", False) and _fork_template.usable():
+        return -(-num_envs // ENVS_PER_WORKER)
+    return k
 
 
 def make(name: str, spec: SceneSpec, num_envs: int = 1, workers: int | None = None, **kwargs: Any) -> SimBackend:

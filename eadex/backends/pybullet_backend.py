@@ -131,6 +131,9 @@ class PybulletBackend(Lifecycle, AssistMixin):
     #: ``stepSimulation`` and the PD's queries hold the GIL: ``eadex.backends.make`` splits many
     #: envs over worker processes (``eadex/backends/subproc.py``)
     GIL_BOUND = True
+    #: its workers are forked from one template process that built their clients, so the ~23 MB per
+    #: client that Bullet fills at connect and never writes again exist once (``_fork_template``)
+    FORK_WORKERS = True
     #: how far from unit norm a ``set_state`` object quaternion may be (PyBullet renormalises none)
     STATE_QUAT_TOL = 1e-6
 

@@ -19,8 +19,12 @@ process, so states, poses and contacts are bit-identical to the in-process backe
 
 The workers are fresh interpreters (``python -m eadex.backends.subproc FD``) talking over a
 private socket pair: no fork of a process whose threads (torch's, MuJoCo's pool) may hold locks,
-and no re-import of the caller's ``__main__``. Messages are pickles between this process and its
-own children, never read from a file. A worker sees EOF and exits when this process dies.
+and no re-import of the caller's ``__main__``. Or, for a backend that sets ``FORK_WORKERS``
+(PyBullet), on Linux: they are forked from one fresh, single-threaded template process that
+built their envs, so that the engine memory they never write exists once
+(:mod:`eadex.backends._fork_template`; 64 PyBullet envs: ~0.73 GB in all instead of ~2.1 GB).
+Messages are pickles between this process and its own workers, never read from a file. A
+worker sees EOF and exits when this process dies.
 The scene's URDFs are validated once, here (:func:`eadex.scene.validate_scene`: a bad file fails
 in this process, before any worker starts), and each worker trusts those files as they are
 (:func:`eadex.scene.trust_validated`). So a PyBullet worker imports no URDF parser, trimesh or
@@ -50,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from eadex.backends import _fork_template
 from eadex.backends._assist import check_gains, checked_target
 from eadex.backends._lifecycle import Lifecycle
 from eadex.backends.base import (
@@ -81,9 +86,22 @@ class SubprocBackend(Lifecycle):
     """Backend class ``backend`` (e.g. ``eadex.backends.backend_class("pybullet")``; importable by
     name in the workers) with ``num_envs`` envs split over ``workers`` processes (module
     docstring); ``workers`` is clipped to ``num_envs``. ``kwargs`` go to every worker's
-    ``backend(spec, n, **kwargs)``."""
+    ``backend(spec, n, **kwargs)``.
 
-    def __init__(self, backend: type, spec: SceneSpec, num_envs: int = 1, workers: int = 2, **kwargs: Any) -> None:
+    ``fork``: fork the workers from one template process that built their envs, so that the
+    engine memory they never write exists once (:mod:`eadex.backends._fork_template`; Linux).
+    Default: where the backend class sets ``FORK_WORKERS`` (PyBullet). Where the template finds it
+    cannot fork safely, fresh workers are started instead, with a RuntimeWarning."""
+
+    def __init__(
+        self,
+        backend: type,
+        spec: SceneSpec,
+        num_envs: int = 1,
+        workers: int = 2,
+        fork: bool | None = None,
+        **kwargs: Any,
+    ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if workers < 1:
@@ -95,14 +113,19 @@ class SubprocBackend(Lifecycle):
         self._bounds = np.linspace(0, self.num_envs, k + 1).astype(np.int64)
         self._backend, self._kwargs = backend, kwargs
         self._conns: list[Connection] = []
-        self._procs: list[subprocess.Popen[bytes]] = []
+        self._procs: list[Any] = []  # subprocess.Popen, or _fork_template.ForkedWorker
+        self._template: subprocess.Popen[bytes] | None = None
+        self._template_conn: Connection | None = None
         self._closed = False
         # validated here, once: a bad URDF fails in this process, and the workers need no URDF parser
         self._validated: list[FileKey] = validate_scene(spec)
         self.restarts = 0  #: workers restarted after dying in ``step`` (at most MAX_RESTARTS)
+        if fork is None:
+            fork = bool(getattr(backend, "FORK_WORKERS", False)) and _fork_template.usable()
         try:
-            for w in range(k):
-                self._spawn(w)
+            if not (fork and self._fork(k)):
+                for w in range(k):
+                    self._spawn(w)
             first = [self._built(w) for w in range(k)][0]  # the workers build concurrently
         except BaseException:
             self._kill()
@@ -138,6 +161,46 @@ class SubprocBackend(Lifecycle):
         n = int(self._bounds[w + 1] - self._bounds[w])
         conn.send((self._backend, self.spec, n, self._kwargs, self._validated))
 
+    def _fork(self, k: int) -> bool:
+        """Start the template process and have it fork the ``k`` workers; False (a warning said
+        why) where it cannot fork safely, its build error raised."""
+        pairs = [socket.socketpair() for _ in range(k + 1)]
+        theirs = [b.fileno() for _, b in pairs]
+        try:
+            proc = subprocess.Popen(
+                [sys.executable, *_fork_template.COMMAND, *map(str, theirs)],
+                pass_fds=theirs,
+                env={
+                    **os.environ,
+                    **_fork_template.SINGLE_THREADED,
+                    "PYTHONPATH": os.pathsep.join(p for p in sys.path if p),
+                },
+            )
+        finally:
+            for _, b in pairs:
+                b.close()
+        ctl, *conns = (Connection(a.detach()) for a, _ in pairs)
+        self._template, self._template_conn = proc, ctl
+        sizes = np.diff(self._bounds).tolist()
+        ctl.send((self._backend, self.spec, sizes, self._kwargs, self._validated))
+        ok, value = _await(ctl, proc, f"{self.backend_name} template process", "build")
+        if not ok:
+            ctl.close()
+            proc.wait()
+            self._template = self._template_conn = None
+            if isinstance(value, _fork_template.ForkUnsafe):
+                warnings.warn(f"{value}: starting fresh workers instead", RuntimeWarning, stacklevel=3)
+                return False
+            raise value
+        self._conns = list(conns)
+        self._procs = [_fork_template.ForkedWorker(pid) for pid in value]
+        return True
+
+    @property
+    def template_pid(self) -> int | None:
+        """Process id of the template process the workers were forked from (None: fresh workers)."""
+        return None if self._template is None else self._template.pid
+
     def _built(self, w: int) -> dict[str, Any]:
         """Worker ``w``'s reply to its build: the backend's names and limits (its error re-raised)."""
         ok, value = self._receive(w, "build")
@@ -165,24 +228,7 @@ class SubprocBackend(Lifecycle):
     def _receive(self, w: int, what: str) -> tuple[bool, Any]:
         """Worker ``w``'s reply to its last request: (True, value) or (False, its exception).
         WorkerDied when it ended or dropped the connection, RuntimeError when it hangs."""
-        conn, proc = self._conns[w], self._procs[w]
-        deadline = time.monotonic() + REPLY_TIMEOUT_S
-        while not conn.poll(0.5):
-            if proc.poll() is not None:
-                raise WorkerDied(
-                    f"{self.backend_name} worker {w} (pid {proc.pid}) died (exit code {proc.returncode}) during {what}"
-                )
-            if time.monotonic() > deadline:
-                raise RuntimeError(
-                    f"{self.backend_name} worker {w} (pid {proc.pid}): no reply to {what} in {REPLY_TIMEOUT_S:.0f} s"
-                )
-        try:
-            ok, value = conn.recv()
-        except (EOFError, OSError) as e:
-            raise WorkerDied(
-                f"{self.backend_name} worker {w} (pid {proc.pid}) closed its connection during {what}"
-            ) from e
-        return bool(ok), value
+        return _await(self._conns[w], self._procs[w], f"{self.backend_name} worker {w}", what)
 
     def _call(self, method: str, per_worker: dict[int, tuple[Any, ...]]) -> list[Any]:
         """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker order."""
@@ -369,7 +415,9 @@ class SubprocBackend(Lifecycle):
     def _kill(self) -> None:
         for conn in self._conns:
             conn.close()
-        for proc in self._procs:
+        if self._template_conn is not None:
+            self._template_conn.close()  # the template process reaps its workers, then ends
+        for proc in [*self._procs, *([] if self._template is None else [self._template])]:
             try:
                 proc.wait(timeout=10.0)
             except subprocess.TimeoutExpired:
@@ -383,6 +431,23 @@ class SubprocBackend(Lifecycle):
                 self.close()
             except Exception:  # interpreter shutdown: the workers exit on EOF anyway
                 pass
+
+
+def _await(conn: Connection, proc: Any, who: str, what: str) -> tuple[bool, Any]:
+    """The reply on ``conn`` of process ``proc``: (True, value) or (False, its exception).
+    WorkerDied when it ended or dropped the connection, RuntimeError when it hangs."""
+    deadline = time.monotonic() + REPLY_TIMEOUT_S
+    while not conn.poll(0.5):
+        if proc.poll() is not None:
+            code = "unknown: a forked worker" if getattr(proc, "forked", False) else proc.returncode
+            raise WorkerDied(f"{who} (pid {proc.pid}) died (exit code {code}) during {what}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{who} (pid {proc.pid}): no reply to {what} in {REPLY_TIMEOUT_S:.0f} s")
+    try:
+        ok, value = conn.recv()
+    except (EOFError, OSError) as e:
+        raise WorkerDied(f"{who} (pid {proc.pid}) closed its connection during {what}") from e
+    return bool(ok), value
 
 
 # ---------------------------------------------------------------------- worker side
@@ -404,19 +469,14 @@ def _error(e: BaseException) -> BaseException:
         return RuntimeError(f"{type(e).__name__}: {e}")
 
 
-def serve(conn: Connection) -> None:
-    """Worker loop: build the backend of the first message (its class, pickled by reference; the
-    URDFs the owner validated are trusted as they are), then answer calls until ``close``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
-    backend, spec, n, kwargs, validated = conn.recv()
-    try:
-        trust_validated(validated)
-        sim: Any = backend(spec, n, **kwargs)
-    except Exception as e:
-        conn.send((False, _error(e)))
-        return
+def built_reply(sim: Any) -> tuple[bool, dict[str, Any]]:
+    """A worker's reply to its build: the names and limits the owner keeps."""
     names = ("hand_joint_names", "actuated_joint_names", "actuated_limits", "hand_link_names")
-    conn.send((True, {k: getattr(sim, k) for k in names}))
+    return True, {k: getattr(sim, k) for k in names}
+
+
+def answer(conn: Connection, sim: Any) -> None:
+    """Answer the owner's calls on ``sim`` until ``close`` or EOF (the owner is gone)."""
     while True:
         try:
             method, args = conn.recv()
@@ -431,6 +491,21 @@ def serve(conn: Connection) -> None:
         conn.send((True, out))
         if method == "close":
             return
+
+
+def serve(conn: Connection) -> None:
+    """Worker loop: build the backend of the first message (its class, pickled by reference; the
+    URDFs the owner validated are trusted as they are), then answer calls until ``close``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
+    backend, spec, n, kwargs, validated = conn.recv()
+    try:
+        trust_validated(validated)
+        sim: Any = backend(spec, n, **kwargs)
+    except Exception as e:
+        conn.send((False, _error(e)))
+        return
+    conn.send(built_reply(sim))
+    answer(conn, sim)
 
 
 if __name__ == "__main__":
