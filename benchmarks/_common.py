@@ -139,32 +139,30 @@ def peak_rss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2**20
 
 
-def peak_rss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
-    """Summed peak resident memory (``VmHWM``) of live processes ``pids`` (MB; 0 where unreadable),
-    e.g. a backend's worker processes (:attr:`eadex.backends.subproc.SubprocBackend.worker_pids`)."""
+def _summed_mb(pids: tuple[int, ...] | list[int], path: str, field: str) -> float:
+    """Sum of ``field`` (a kB figure) in ``/proc/<pid>/<path>`` over live processes ``pids``, MB
+    (0 where unreadable)."""
     total = 0.0
     for pid in pids:
         try:
-            with open(f"/proc/{pid}/status") as f:
-                kb = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
+            with open(f"/proc/{pid}/{path}") as f:
+                kb = next(int(line.split()[1]) for line in f if line.startswith(field))
         except (OSError, StopIteration, ValueError, IndexError):
             continue
         total += kb / 1024.0
     return total
+
+
+def peak_rss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
+    """Summed peak resident memory (``VmHWM``) of live processes ``pids`` (MB; 0 where unreadable),
+    e.g. a backend's worker processes (:attr:`eadex.backends.subproc.SubprocBackend.worker_pids`)."""
+    return _summed_mb(pids, "status", "VmHWM:")
 
 
 def pss_of_mb(pids: tuple[int, ...] | list[int]) -> float:
     """Summed proportional set size of live processes ``pids`` (MB; 0 where unreadable): each page
     they share divided among the processes that map it, so the sum counts every page once."""
-    total = 0.0
-    for pid in pids:
-        try:
-            with open(f"/proc/{pid}/smaps_rollup") as f:
-                kb = next(int(line.split()[1]) for line in f if line.startswith("Pss:"))
-        except (OSError, StopIteration, ValueError, IndexError):
-            continue
-        total += kb / 1024.0
-    return total
+    return _summed_mb(pids, "smaps_rollup", "Pss:")
 
 
 def current_rss_mb() -> float:

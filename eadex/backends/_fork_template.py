@@ -15,7 +15,7 @@ distinct share size, refuses to fork when it has more than one thread (:class:`F
 the owner then starts fresh workers), freezes the garbage collector's view of what it built (so
 that a collection in a worker does not write those objects' pages), and forks one worker per
 share. Each worker closes what belongs to the others, replies to its build like a fresh worker
-and answers calls over its own socket to the owner (:func:`eadex.backends.subproc.answer`). Its
+and answers calls over its own socket to the owner (:func:`eadex.backends._serve.answer`). Its
 envs are byte-for-byte copies of a backend built for its share, so they step bit-identically to
 fresh workers (``tests/test_subproc_backend.py``). The template process steps nothing; it reaps
 its workers and ends after them, when the owner's connection closes.
@@ -34,6 +34,9 @@ import sys
 import time
 from multiprocessing.connection import Connection
 from typing import Any
+
+from eadex.backends._serve import answer, built_reply, picklable
+from eadex.scene import trust_validated
 
 #: how the template process is started (``python -c``, not ``-m``: one copy of this module, whose
 #: exceptions pickle by their importable name), then the control socket and one per worker
@@ -114,8 +117,6 @@ def _run_worker(ctl: Connection, fds: list[int], w: int, sim: Any) -> None:
     serve ``sim`` over socket ``fds[w]`` until the owner closes it. Never returns."""
     code = 1
     try:
-        from eadex.backends.subproc import answer, built_reply
-
         signal.signal(signal.SIGCHLD, signal.SIG_DFL)
         ctl.close()
         for fd in fds[w + 1 :]:  # the template closed those of earlier workers already
@@ -130,9 +131,6 @@ def _run_worker(ctl: Connection, fds: list[int], w: int, sim: Any) -> None:
 
 def main(argv: list[str]) -> None:
     """The template process: build, fork one worker per share, reap them, end after the owner."""
-    from eadex.backends.subproc import _error
-    from eadex.scene import trust_validated
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle
     ctl, fds = Connection(int(argv[0])), [int(a) for a in argv[1:]]
     backend, spec, sizes, kwargs, validated = ctl.recv()
@@ -142,7 +140,7 @@ def main(argv: list[str]) -> None:
         if _threads() != 1:
             raise ForkUnsafe(f"the template process has {_threads()} threads; forking it could copy a held lock")
     except Exception as e:
-        ctl.send((False, _error(e)))
+        ctl.send((False, picklable(e)))
         return
     gc.collect()
     gc.freeze()  # what was built is never scanned again: a collection in a worker writes none of its pages

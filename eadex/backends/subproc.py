@@ -41,8 +41,6 @@ when a worker dies in any other call or hangs, every worker is ended and Runtime
 from __future__ import annotations
 
 import os
-import pickle
-import signal
 import socket
 import subprocess
 import sys
@@ -57,6 +55,7 @@ import numpy as np
 from eadex.backends import _fork_template
 from eadex.backends._assist import check_gains, checked_target
 from eadex.backends._lifecycle import Lifecycle
+from eadex.backends._serve import serve
 from eadex.backends.base import (
     AssistGains,
     ContactReport,
@@ -65,7 +64,7 @@ from eadex.backends.base import (
     checked_state,
     resolve_env_ids,
 )
-from eadex.scene import FileKey, SceneSpec, trust_validated, validate_scene
+from eadex.scene import FileKey, SceneSpec, validate_scene
 
 #: seconds a reply may take before the worker is declared hung (a control step takes milliseconds)
 REPLY_TIMEOUT_S = 600.0
@@ -458,54 +457,6 @@ def worker_footprint(_sim: Any) -> dict[str, Any]:
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
     return {"peak_rss_mb": peak, "packages": sorted({m.split(".")[0] for m in sys.modules})}
-
-
-def _error(e: BaseException) -> BaseException:
-    """``e`` if it pickles (so the caller re-raises the same type), else a RuntimeError with its text."""
-    try:
-        pickle.dumps(e)
-        return e
-    except Exception:
-        return RuntimeError(f"{type(e).__name__}: {e}")
-
-
-def built_reply(sim: Any) -> tuple[bool, dict[str, Any]]:
-    """A worker's reply to its build: the names and limits the owner keeps."""
-    names = ("hand_joint_names", "actuated_joint_names", "actuated_limits", "hand_link_names")
-    return True, {k: getattr(sim, k) for k in names}
-
-
-def answer(conn: Connection, sim: Any) -> None:
-    """Answer the owner's calls on ``sim`` until ``close`` or EOF (the owner is gone)."""
-    while True:
-        try:
-            method, args = conn.recv()
-        except EOFError:  # the owner is gone
-            sim.close()
-            return
-        try:
-            out = args[0](sim, *args[1:]) if method == "__map__" else getattr(sim, method)(*args)
-        except Exception as e:
-            conn.send((False, _error(e)))
-            continue
-        conn.send((True, out))
-        if method == "close":
-            return
-
-
-def serve(conn: Connection) -> None:
-    """Worker loop: build the backend of the first message (its class, pickled by reference; the
-    URDFs the owner validated are trusted as they are), then answer calls until ``close``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the owner's to handle; it closes us (or EOF does)
-    backend, spec, n, kwargs, validated = conn.recv()
-    try:
-        trust_validated(validated)
-        sim: Any = backend(spec, n, **kwargs)
-    except Exception as e:
-        conn.send((False, _error(e)))
-        return
-    conn.send(built_reply(sim))
-    answer(conn, sim)
 
 
 if __name__ == "__main__":
