@@ -287,3 +287,10 @@ def test_a_template_that_would_fork_threads_starts_fresh_workers(monkeypatch: py
         b.step()
     finally:
         b.close()
+
+
+@linux_only
+def test_a_build_error_in_the_template_is_raised_with_its_type() -> None:
+    require_backend("pybullet")
+    with pytest.raises(TypeError, match="bogus"):
+        SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2, fork=True, bogus=1)

@@ -179,21 +179,22 @@ class SubprocBackend(Lifecycle):
             for _, b in pairs:
                 b.close()
         ctl, *conns = (Connection(a.detach()) for a, _ in pairs)
-        self._template, self._template_conn = proc, ctl
+        self._template, self._template_conn, self._conns = proc, ctl, conns  # so that _kill ends them
         sizes = np.diff(self._bounds).tolist()
         ctl.send((self._backend, self.spec, sizes, self._kwargs, self._validated))
         ok, value = _await(ctl, proc, f"{self.backend_name} template process", "build")
-        if not ok:
-            ctl.close()
-            proc.wait()
-            self._template = self._template_conn = None
-            if isinstance(value, _fork_template.ForkUnsafe):
-                warnings.warn(f"{value}: starting fresh workers instead", RuntimeWarning, stacklevel=3)
-                return False
+        if ok:
+            self._procs = [_fork_template.ForkedWorker(pid) for pid in value]
+            return True
+        for conn in (ctl, *conns):
+            conn.close()
+        proc.wait()
+        self._template = self._template_conn = None
+        self._conns = []
+        if not isinstance(value, _fork_template.ForkUnsafe):
             raise value
-        self._conns = list(conns)
-        self._procs = [_fork_template.ForkedWorker(pid) for pid in value]
-        return True
+        warnings.warn(f"{value}: starting fresh workers instead", RuntimeWarning, stacklevel=3)
+        return False
 
     @property
     def template_pid(self) -> int | None:
