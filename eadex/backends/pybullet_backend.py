@@ -77,6 +77,9 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
   by collision bits differed from the same env in its own client from the first control step,
   even with ``minimumSolverIslandSize=1`` and ``solverResidualThreshold=0`` (each object by
   ~1e-7 m, growing to O(1) within 10 steps; ``benchmarks/README.md``). So: one client per env.
+  What makes that cheap is copy-on-write: most of a client's memory is written at connect and
+  load and never again, so split over workers forked from one template process
+  (``FORK_WORKERS``, ``_fork_template``; Linux) a worker owns ~2.3 MB per env instead of ~26.
 """
 
 from __future__ import annotations
@@ -131,8 +134,8 @@ class PybulletBackend(Lifecycle, AssistMixin):
     #: ``stepSimulation`` and the PD's queries hold the GIL: ``eadex.backends.make`` splits many
     #: envs over worker processes (``eadex/backends/subproc.py``)
     GIL_BOUND = True
-    #: its workers are forked from one template process that built their clients, so the ~23 MB per
-    #: client that Bullet fills at connect and never writes again exist once (``_fork_template``)
+    #: its workers are forked from one template process that built their clients, so the memory per
+    #: client that Bullet fills at connect and never writes again exists once (``_fork_template``)
     FORK_WORKERS = True
     #: how far from unit norm a ``set_state`` object quaternion may be (PyBullet renormalises none)
     STATE_QUAT_TOL = 1e-6
