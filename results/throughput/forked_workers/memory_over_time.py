@@ -1,7 +1,7 @@
 # Memory of 64 PyBullet envs (forked workers) while stepping with random actions (auto-resets included):
 # this process's RSS + the summed PSS of the workers and the template, every 250 control steps.
-# Run from the repo root: python results/throughput/forked_workers/memory_over_time.py [STEPS]
-import os
+# Run from the repo root: python results/throughput/forked_workers/memory_over_time.py [STEPS] [--fresh]
+# --fresh: the same with fresh (not forked) workers, for the same metric on the old layout (2 workers).
 import sys
 import time
 
@@ -11,9 +11,17 @@ import torch  # noqa: E402
 
 from eadex.env import EaDexEnv  # noqa: E402
 
-steps = int(sys.argv[1]) if len(sys.argv) > 1 else 1500
+fresh = "--fresh" in sys.argv
+args = [a for a in sys.argv[1:] if a != "--fresh"]
+steps = int(args[0]) if args else 1500
+if fresh:  # the old layout: fresh workers, one per core
+    from eadex.backends.pybullet_backend import PybulletBackend
+
+    PybulletBackend.FORK_WORKERS = False
 demo = C.load_demo("allegro", "box", C.default_demo_kind())
-env = EaDexEnv(backend="pybullet", hand="allegro", object="box", demo=demo, num_envs=64, seed=0)
+env = EaDexEnv(
+    backend="pybullet", hand="allegro", object="box", demo=demo, num_envs=64, seed=0, sim_workers=2 if fresh else None
+)
 sim = env.sim
 pids = [*sim.worker_pids, *([sim.template_pid] if sim.template_pid else [])]
 gen = torch.Generator().manual_seed(0)
@@ -31,4 +39,4 @@ for k in range(steps + 1):
     _, _, term, trunc, info = env.step(a)
     ends += int((term | trunc).sum())
 env.close()
-print("pid", os.getpid(), "workers", len(pids) - 1)
+print("workers", len(sim.worker_pids), "template", sim.template_pid is not None)
