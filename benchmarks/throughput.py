@@ -268,8 +268,7 @@ def measure(
             row[f"{key}_sps"] = v
         row["rss_mb"] = C.current_rss_mb() - rss0
         worker_peak = C.peak_rss_of_mb(workers)
-        template = getattr(sim, "template_pid", None)
-        worker_pss = C.pss_of_mb([*workers, *([] if template is None else [template])])
+        worker_pss = C.pss_of_mb(getattr(sim, "process_pids", ()))  # the workers and their template
     finally:
         env.close()
         clock.remove()

@@ -266,8 +266,7 @@ def test_forked_workers_keep_one_copy_of_what_they_never_write() -> None:
                 b.set_joint_targets(np.tile(lim.mean(axis=1), (4, 1)))
                 b.step()
             b.contacts()
-            pids = list(b.worker_pids) + ([b.template_pid] if b.template_pid is not None else [])
-            use[fork] = _pss_mb(pids)
+            use[fork] = _pss_mb(list(b.process_pids))
         finally:
             b.close()
     assert use[True] < 0.6 * use[False], use

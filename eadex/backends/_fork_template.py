@@ -74,8 +74,6 @@ class ForkedWorker:
     that :class:`~eadex.backends.subproc.SubprocBackend` uses. Its exit code is not ours to read:
     ``returncode`` is -1 once it has ended."""
 
-    forked = True
-
     def __init__(self, pid: int) -> None:
         self.pid = pid
         self.returncode: int | None = None
@@ -137,8 +135,9 @@ def main(argv: list[str]) -> None:
     try:
         trust_validated(validated)
         templates = {n: backend(spec, n, **kwargs) for n in sorted(set(sizes))}
-        if _threads() != 1:
-            raise ForkUnsafe(f"the template process has {_threads()} threads; forking it could copy a held lock")
+        threads = _threads()
+        if threads != 1:
+            raise ForkUnsafe(f"the template process has {threads} threads; forking it could copy a held lock")
     except Exception as e:
         ctl.send((False, picklable(e)))
         return

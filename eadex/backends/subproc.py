@@ -201,6 +201,12 @@ class SubprocBackend(Lifecycle):
         """Process id of the template process the workers were forked from (None: fresh workers)."""
         return None if self._template is None else self._template.pid
 
+    @property
+    def process_pids(self) -> tuple[int, ...]:
+        """Every process this backend runs: its workers and, when they were forked, the template
+        process (e.g. to read the memory they hold together)."""
+        return (*self.worker_pids, *([] if self._template is None else [self._template.pid]))
+
     def _built(self, w: int) -> dict[str, Any]:
         """Worker ``w``'s reply to its build: the backend's names and limits (its error re-raised)."""
         ok, value = self._receive(w, "build")
@@ -439,7 +445,7 @@ def _await(conn: Connection, proc: Any, who: str, what: str) -> tuple[bool, Any]
     deadline = time.monotonic() + REPLY_TIMEOUT_S
     while not conn.poll(0.5):
         if proc.poll() is not None:
-            code = "unknown: a forked worker" if getattr(proc, "forked", False) else proc.returncode
+            code = "unknown: a forked worker" if isinstance(proc, _fork_template.ForkedWorker) else proc.returncode
             raise WorkerDied(f"{who} (pid {proc.pid}) died (exit code {code}) during {what}")
         if time.monotonic() > deadline:
             raise RuntimeError(f"{who} (pid {proc.pid}): no reply to {what} in {REPLY_TIMEOUT_S:.0f} s")

@@ -23,7 +23,7 @@ env = EaDexEnv(
     backend="pybullet", hand="allegro", object="box", demo=demo, num_envs=64, seed=0, sim_workers=2 if fresh else None
 )
 sim = env.sim
-pids = [*sim.worker_pids, *([sim.template_pid] if sim.template_pid else [])]
+pids = sim.process_pids
 gen = torch.Generator().manual_seed(0)
 env.reset()
 t0, ends = time.time(), 0
