@@ -29,7 +29,7 @@ from torch import Tensor
 from eadex.backends.device_view import StateTensors
 from eadex.reference import DemoReference
 from eadex.rewards import terms as R
-from eadex.rewards.torch_math import frame_to_world, rpy_to_quat
+from eadex.rewards.torch_math import as_index, frame_to_world, rpy_to_quat
 from eadex.task import TaskConfig
 
 #: object parts the contact reward reads (the report's target columns), bottom then top
@@ -43,7 +43,9 @@ class StepMath:
         cfg: the task (reward sensitivities and fixed weights, platform tolerance, observation clip).
         ref: every env's demo reference (:class:`~eadex.reference.DemoReference`, updated in place
             at resets).
-        act_cols: (A,) long, the actuated joints' columns in the hand state.
+        act_cols: (A,) long, the actuated joints' columns in the hand state. A contiguous range
+            here and in ``contact_rows`` / ``contact_cols`` is kept as a ``slice``
+            (:func:`~eadex.rewards.torch_math.as_index`).
         wrist_t: (S, 3) long, each wrist's x, y, z columns among the actuated joints (roll, pitch,
             yaw follow at +3).
         joint_range: (A,) upper − lower limit of each actuated joint (> 0).
@@ -59,24 +61,26 @@ class StepMath:
         self,
         cfg: TaskConfig,
         ref: DemoReference,
-        act_cols: Tensor,
+        act_cols: Tensor | slice,
         wrist_t: Tensor,
         joint_range: Tensor,
         bottom_points: Tensor,
         origin: Tensor,
         platform_half: Tensor,
         use_keypoints: bool,
-        contact_rows: Tensor | None,
-        contact_cols: Tensor | None,
+        contact_rows: Tensor | slice | None,
+        contact_cols: Tensor | slice | None,
         max_episode_steps: int,
     ) -> None:
         if bool((joint_range <= 0).any()):
             raise ValueError("StepMath: joint_range must be > 0 for every actuated joint")
         self.cfg, self.ref = cfg, ref
-        self.act_cols, self.wrist_t, self.joint_range = act_cols, wrist_t, joint_range
+        # constant ranges index as slices (bit-identical, and no gather in the compiled step)
+        self.act_cols, self.wrist_t, self.joint_range = as_index(act_cols), wrist_t, joint_range
         self.bottom_points, self.origin, self.platform_half = bottom_points, origin, platform_half
         self.use_keypoints = bool(use_keypoints)
-        self.contact_rows, self.contact_cols = contact_rows, contact_cols
+        self.contact_rows = None if contact_rows is None else as_index(contact_rows)
+        self.contact_cols = None if contact_cols is None else as_index(contact_cols)
         self.max_episode_steps = int(max_episode_steps)
 
     @property

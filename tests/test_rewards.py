@@ -209,6 +209,30 @@ def test_contact_positions_in_part_frame() -> None:
             force, pos, [0, 1], [0], part_pos, part_quat, t([[1, 0]]).long(), RC.contact_min_force
         )
 
+    with pytest.raises(ValueError, match="target_ids has 1 parts"):  # a slice of the wrong length too
+        contact_positions_in_part_frame(
+            force, pos, slice(0, 2), slice(0, 1), part_pos, part_quat, t([[1, 0]]).long(), RC.contact_min_force
+        )
+
+
+def test_as_index_turns_ranges_into_slices_that_select_the_same_elements() -> None:
+    table = torch.arange(5 * 7 * 3, dtype=torch.float64).reshape(5, 7, 3)
+    for ids in ([2, 3, 4, 5], [0], [1, 3, 4], [4, 3], [0, 1, 1]):
+        idx = tm.as_index(torch.tensor(ids))
+        assert isinstance(idx, slice) == (ids in ([2, 3, 4, 5], [0])), ids
+        assert torch.equal(table[:, idx], table[:, torch.tensor(ids)])
+    assert tm.as_index(slice(1, 3)) == slice(1, 3)
+    two_d = torch.tensor([[0, 1], [2, 3]])
+    assert tm.as_index(two_d) is two_d
+    # the contact positions are bit-identical with slices and with the same index lists
+    force, pos = _report()
+    part_pos = t([[[0.0, 0.0, 0.5], [1.0, 0.0, 0.0]]])
+    part_quat = t([[IDENT, ROT_Z_90]])
+    ref_part = t([[1, 0]]).long()
+    a = contact_positions_in_part_frame(force, pos, [0, 1], [0, 1], part_pos, part_quat, ref_part, 1e-5)
+    b = contact_positions_in_part_frame(force, pos, slice(0, 2), slice(0, 2), part_pos, part_quat, ref_part, 1e-5)
+    assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])
+
 
 # ---------------------------------------------------------------- action, combine, config
 

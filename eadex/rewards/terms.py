@@ -85,8 +85,8 @@ def bc_reward(targets: Tensor, ref_targets: Tensor, joint_range: Tensor, coef: f
 def contact_positions_in_part_frame(
     contact_force: Tensor,
     contact_position: Tensor,
-    body_ids: Sequence[int] | Tensor,
-    target_ids: Sequence[int] | Tensor,
+    body_ids: Sequence[int] | Tensor | slice,
+    target_ids: Sequence[int] | Tensor | slice,
     part_pos: Tensor,
     part_quat: Tensor,
     ref_part: Tensor,
@@ -96,7 +96,8 @@ def contact_positions_in_part_frame(
     """Simulated contact of each hand link on the object part the reference contact is on.
 
     Inputs (ContactReport-like, world frame): contact_force / contact_position (N, B, T, 3);
-    body_ids (L,) the rows of the L hand links; target_ids (P,) the columns of the P object parts;
+    body_ids (L,) the rows of the L hand links; target_ids (P,) the columns of the P object parts
+    (either may be a ``slice``, see :func:`eadex.rewards.torch_math.as_index`);
     part_pos (N, P, 3), part_quat (N, P, 4) those parts' world poses; ref_part (N, L) long, the part
     (index into the P parts) the reference contact of each link is on, −1 = no reference contact.
 
@@ -109,11 +110,12 @@ def contact_positions_in_part_frame(
     a caller that validated its reference once, like ``EaDexEnv``, passes False).
     """
     dev = contact_force.device
-    rows = torch.as_tensor(body_ids, dtype=torch.long, device=dev)
-    cols = torch.as_tensor(target_ids, dtype=torch.long, device=dev)
+    rows = body_ids if isinstance(body_ids, slice) else torch.as_tensor(body_ids, dtype=torch.long, device=dev)
+    cols = target_ids if isinstance(target_ids, slice) else torch.as_tensor(target_ids, dtype=torch.long, device=dev)
     n, p = part_pos.shape[0], part_pos.shape[1]
-    if cols.numel() != p:
-        raise ValueError(f"target_ids has {cols.numel()} parts but part_pos has {p}")
+    n_cols = len(range(contact_force.shape[2])[cols]) if isinstance(cols, slice) else cols.numel()
+    if n_cols != p:
+        raise ValueError(f"target_ids has {n_cols} parts but part_pos has {p}")
     if check and bool(((ref_part < -1) | (ref_part >= p)).any()):
         raise ValueError(f"ref_part must be in [-1, {p}); got range [{int(ref_part.min())}, {int(ref_part.max())}]")
     force = contact_force[:, rows][:, :, cols]  # (N, L, P, 3)

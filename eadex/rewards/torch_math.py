@@ -9,6 +9,22 @@ import torch
 from torch import Tensor
 
 
+def as_index(ids: Tensor | slice) -> Tensor | slice:
+    """A constant 1-D index: ``slice(a, b)`` where ``ids`` is the range a, a+1, …, b−1, else ``ids``
+    (a slice is returned as it is).
+
+    Indexing with either selects the same elements (bit-identical results). The slice is a view,
+    not a gather: TorchInductor's CPU code reads a gathered operand of a reduction ~4x slower
+    (the contact reward's norm over 64 envs: 420 against 97 µs per call, ``benchmarks/README.md``),
+    and eager indexing copies."""
+    if isinstance(ids, slice) or ids.ndim != 1 or ids.numel() == 0 or ids.dtype not in (torch.int64, torch.int32):
+        return ids
+    start = int(ids[0])
+    if start < 0 or not torch.equal(ids, torch.arange(start, start + ids.numel(), dtype=ids.dtype, device=ids.device)):
+        return ids
+    return slice(start, start + ids.numel())
+
+
 def quat_mul(a: Tensor, b: Tensor) -> Tensor:
     """Hamilton product a ⊗ b of (..., 4) wxyz quaternions."""
     aw, ax, ay, az = a.unbind(-1)
