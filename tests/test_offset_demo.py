@@ -8,6 +8,12 @@ At this budget (60 iterations × 16 envs × 32 steps = 30,720 env steps, the REA
 1 corrected the offset (65% and 75% of 20 episodes) and seed 2 did not (0%), measured with the
 library defaults of the time (τ_k ratio 0.6; seed 0 passes at today's 1.0 too); the test fixes
 seed 0, so it checks that the trainer can still learn the correction, not how often it does.
+
+Measured again on 2026-12-24 (5646f61, this test's settings, 20 episodes each): seeds 0–5 gave
+95, 100, 5, 95, 0 and 100 %, and seed 4 stayed at 0 % with 120 iterations. Training is chaotic:
+a change of 1e-14 rad in the reset-time wrist reference (a closed-form Euler decomposition in
+place of SciPy's) turned seed 0 into a 5 % run. So when a change that alters numerics anywhere
+in training fails this test, run more seeds before calling it a regression.
 """
 
 from __future__ import annotations
