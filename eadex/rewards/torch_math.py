@@ -14,9 +14,9 @@ def as_index(ids: Tensor | slice) -> Tensor | slice:
     (a slice is returned as it is).
 
     Indexing with either selects the same elements (bit-identical results). The slice is a view,
-    not a gather: TorchInductor's CPU code reads a gathered operand of a reduction ~4x slower
-    (the contact reward's norm over 64 envs: 420 against 97 µs per call, ``benchmarks/README.md``),
-    and eager indexing copies."""
+    not a gather: TorchInductor's CPU code reads a gathered operand of a reduction ~6x slower
+    (the contact reward's norm over 64 envs: 361 against 54 µs per call, ``benchmarks/README.md``,
+    "An index that TorchInductor gathered"), and eager indexing copies."""
     if isinstance(ids, slice) or ids.ndim != 1 or ids.numel() == 0 or ids.dtype not in (torch.int64, torch.int32):
         return ids
     start = int(ids[0])
