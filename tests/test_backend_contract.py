@@ -276,6 +276,40 @@ def test_joint_limits_hold(make: Maker, tol: dict[str, float]) -> None:
         assert abs(worst - bound) <= overshoot_tol, f"{name} overshot to {worst}, limit {bound}"
 
 
+#: (hand, joint, from, to): PD steps whose spring term kp·|to − from| exceeds the force limit, so the
+#: drive saturates: the Ability hand's fingers across their whole range (kp 40 × 2.09 rad against
+#: a 50 N·m limit, ~5 g links) and a 3 rad wrist roll step (kp 60-80 × 3 rad against 50-100 N·m).
+SATURATING_STEPS = [
+    ("ability", "right/index_q1", 0.0, 2.0944),
+    ("ability", "right/thumb_q1", 0.0, -2.0944),
+    ("ability", "right/wrist_roll", -1.5, 1.5),
+    ("allegro", "right/wrist_roll", 1.5, -1.5),
+    ("inspire", "right/wrist_roll", -1.5, 1.5),
+]
+
+
+@pytest.mark.parametrize("hand,name,start,end", SATURATING_STEPS, ids=[f"{c[0]}-{c[1][6:]}" for c in SATURATING_STEPS])
+def test_saturated_pd_stays_stable(
+    make: Maker, tol: dict[str, float], hand: str, name: str, start: float, end: float
+) -> None:
+    """A PD step large enough to saturate the joint's force limit neither diverges nor flings any
+    joint (every hand joint under 100 rad/s), and the target is reached within 2 s."""
+    b = make(hand, "box")
+    s = hands_away(b)
+    s = set_hand_pose(b, {name: start}, s)
+    target = actuated_qpos(b, s)
+    k = b.actuated_joint_names.index(name)
+    target[0, k] = end
+    b.set_joint_targets(target)
+    fastest = 0.0
+    for _ in range(int(round(2.0 / b.spec.control_dt))):
+        run(b, 1)
+        fastest = max(fastest, float(np.abs(b.get_state().hand_qvel).max()))
+    assert fastest < 100.0, f"{hand} {name}: a hand joint reached {fastest:.3g} rad/s"
+    err = joint(b, b.get_state(), name)[0] - end
+    assert abs(err) < tol["pd_reach_rad"], f"{hand} {name}: error {err} after 2 s"
+
+
 def test_mimic_joints_track(make: Maker, tol: dict[str, float]) -> None:
     """Inspire mimic joints follow ``multiplier * source + offset`` while the sources move."""
     b = make("inspire", "box")

@@ -181,7 +181,9 @@ def test_model_structure(tiny_spec: SceneSpec) -> None:
     for name, (kp, kv, fl) in gains.items():
         a = m.actuator(name).id
         np.testing.assert_array_equal(m.actuator_gainprm[a, :1], [kp])
-        np.testing.assert_array_equal(m.actuator_biasprm[a, :3], [0, -kp, -kv])
+        # kv is the joint's damping, not the actuator's bias (the test URDFs have no <dynamics>)
+        np.testing.assert_array_equal(m.actuator_biasprm[a, :3], [0, -kp, 0])
+        assert m.dof_damping[m.jnt_dofadr[m.actuator_trnid[a, 0]]] == kv
         np.testing.assert_array_equal(m.actuator_forcerange[a], [-fl, fl])
         assert m.actuator_forcelimited[a] and not m.actuator_ctrllimited[a]
         assert not m.jnt_actfrclimited[m.actuator_trnid[a, 0]], "URDF effort must not limit twice"

@@ -10,9 +10,19 @@ Choices (documented so the other backends can match them):
   has no joint, i.e. it is welded to the world at the origin. The object gets prefix ``object/``
   and a free joint ``object/root`` on ``object/bottom``; its hinge keeps the URDF's
   ``<dynamics>`` (no actuator).
-* Position actuator per actuated joint: ``kp``/``kv`` from the config (``gainprm[0] = kp``,
-  ``biasprm = [0, -kp, -kv]``), force limit = ``forcerange``; the URDF ``effort`` joint
+* Position actuator per actuated joint: ``kp`` from the config (``gainprm[0] = kp``,
+  ``biasprm = [0, -kp, 0]``), force limit = ``forcerange``; the URDF ``effort`` joint
   limit is dropped so the config's force limit is the only one. Control is unclamped.
+  ``kv`` is added to the joint's own damping instead of the actuator's bias: the force is
+  ``clip(kp (u - q), ±limit) - kv q'``, so only the spring term saturates. MuJoCo drops a
+  clamped actuator's derivatives from the implicit metric, so with ``kv`` in a saturated
+  actuator nothing damped the joint any more: the Ability hand's fingers (kp 40, limit 50 on
+  ~5 g links) blew up within one control step on a target > 1.25 rad away, and a 3 rad wrist
+  roll step did on the Ability, Inspire and Allegro hands (2026-12-24). The joint's damping is
+  integrated implicitly whatever the actuator does; a saturated joint then runs at most at
+  ``limit / kv`` (17 rad/s on the Ability fingers; PyBullet and SAPIEN, which clip the whole
+  PD force, peak at ~22 rad/s there). Unsaturated, the two forms are the same force (3e-15 rad
+  apart after 120 steps on the Ability scene).
 * Integrator ``discrete`` (MuJoCo >= 3.13; ``implicitfast`` on older versions): the constraint
   solve runs in the metric M + hD + h²K, so the stiff finger PD loops (kp ≈ 20-30 N·m/rad, kv
   1-2 on ~1e-5 kg·m² links) and the mimic equalities stay stable and consistent at 1/120 s.
@@ -236,7 +246,11 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
         for jn in hand.actuated_joints:
             gains = hand.gains_of(jn)
             a = root.add_actuator(name=pre + jn, target=pre + jn, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            a.set_to_position(kp=gains.kp, kv=gains.kv)
+            a.set_to_position(kp=gains.kp, kv=0.0)  # kv is the joint's damping (module docstring)
+            joint = root.joint(pre + jn)
+            damping = np.array(joint.damping, dtype=np.float64)
+            damping[0] += gains.kv
+            joint.damping = damping
             a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             a.forcerange = [-gains.force_limit, gains.force_limit]
             a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
