@@ -44,6 +44,7 @@ from eadex.hands.spec import (
     HandSpecError,
     Primitive,
     load_hand_spec,
+    mimic_multiplier,
     read_hand_spec,
     spec_path,
 )
@@ -212,8 +213,16 @@ class _Side:
             if kind != "fixed":
                 a = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
                 axis = tuple(float(v) for v in a / np.linalg.norm(a))  # type: ignore[assignment]
-                lo, hi = opts.joint_limits.get(name, (j.limit.lower, j.limit.upper))
-                vel = float(j.limit.velocity or 0.0)
+                if name in opts.joint_limits:
+                    lo, hi = opts.joint_limits[name]
+                elif j.limit is None or j.limit.lower is None or j.limit.upper is None:
+                    raise self.fail(
+                        f"import.joint_limits.{name}",
+                        f"vendor joint {j.name!r} has no lower and upper limit: give them here ([lower, upper])",
+                    )
+                else:
+                    lo, hi = j.limit.lower, j.limit.upper
+                vel = float(j.limit.velocity or 0.0) if j.limit is not None else 0.0
                 if vel <= 0:
                     vel = DEFAULT_VELOCITY
                     self.notes.append(f"{spec.side}: joint {name!r} has no velocity limit; {vel} used")
@@ -245,10 +254,10 @@ class _Side:
         raw = {j.name: j.mimic for j in vendor_joints if j.type != "fixed" and j.mimic is not None}
         out = {}
         for name, m in raw.items():
-            mult, off, src = float(m.multiplier or 1.0), float(m.offset or 0.0), m.joint
+            mult, off, src = mimic_multiplier(m), float(m.offset or 0.0), m.joint
             while src in raw:  # q = mult * (m2 q_s + o2) + off
                 m2 = raw[src]
-                mult, off, src = mult * float(m2.multiplier or 1.0), mult * float(m2.offset or 0.0) + off, m2.joint
+                mult, off, src = mult * mimic_multiplier(m2), mult * float(m2.offset or 0.0) + off, m2.joint
             out[self.name(name)] = MimicTag(self.name(src), mult, off)
         return out
 
@@ -271,14 +280,15 @@ class _Side:
             raise self.fail("import.fingertip_radius", f"fingertip {name!r} has no offset from its parent link")
         up = parent_joint.get(j.parent)
         radius = float(self.opts.fingertip_radius or 0.0)
+        d = np.asarray(j.origin.xyz, dtype=np.float64)  # the tip direction, in the parent link's frame
         if up is not None and up.type != "fixed":
-            flex = up.axis
+            flex = np.asarray(up.axis, dtype=np.float64)  # the parent's joint axis: in the parent's frame
         else:  # no flexion axis to take out of the tip direction: any axis normal to it
-            d = np.asarray(j.origin.xyz)
-            n = np.cross(d, np.eye(3)[int(np.argmin(np.abs(d)))])
-            flex = (float(n[0]), float(n[1]), float(n[2]))
+            flex = np.cross(d, np.eye(3)[int(np.argmin(np.abs(d)))])
+        to_tip = _matrix(j.origin)[:3, :3].T  # parent-frame vectors into the tip link's frame
+        tip_d, tip_flex = (tuple(float(v) for v in to_tip @ x) for x in (d, flex))
         self.tips.append(name)
-        return fingertip_link(name, j.origin.xyz, flex, radius, self.opts.min_link_mass)
+        return fingertip_link(name, tip_d, tip_flex, radius, self.opts.min_link_mass)  # type: ignore[arg-type]
 
     def _collisions(self, vname: str, name: str) -> tuple[Collision, ...]:
         if name in self.opts.collisions:

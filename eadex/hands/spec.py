@@ -367,6 +367,11 @@ def _primitives(f: Fields, v: Any, where: str) -> tuple[Primitive, ...]:
 
 
 # ---------------------------------------------------------------- against the URDF
+def mimic_multiplier(tag: Any) -> float:
+    """A URDF ``<mimic>`` tag's multiplier: 1 only where the attribute is absent (0 is a value)."""
+    return 1.0 if tag.multiplier is None else float(tag.multiplier)
+
+
 def load_hand_spec(path: str | Path, side: Side = "right") -> HandConfig:
     """The :class:`HandConfig` of ``side`` declared by the spec at ``path`` (a ``spec.yaml`` or a
     hand folder), checked field by field and against that side's URDF."""
@@ -411,7 +416,7 @@ def config_from_spec(spec: HandSpec) -> HandConfig:
     joints, links = model.joints, model.links
     _check_wrist(f, spec, model.root, joints, field_urdf)
     urdf_mimic = tuple(
-        Mimic(j.name, j.mimic.joint, float(j.mimic.multiplier or 1.0), float(j.mimic.offset or 0.0))
+        Mimic(j.name, j.mimic.joint, mimic_multiplier(j.mimic), float(j.mimic.offset or 0.0))
         for j in model.robot.joints
         if j.mimic is not None
     )

@@ -393,7 +393,8 @@ def fingertip_link(name: str, tip_xyz: Vec3, flex_axis: Vec3, radius: float, mas
     """A fingertip link whose sphere (solid, ``mass``) touches the tip frame from inside the finger.
 
     The sphere centre lies ``radius`` back along the finger: the direction of ``tip_xyz`` (the tip
-    joint's offset in its parent) with its component along the parent's ``flex_axis`` removed.
+    joint's offset from its parent) with its component along the parent's ``flex_axis`` removed.
+    Both vectors are expressed in the tip link's frame (where the sphere's origin is written).
     """
     d, a = np.asarray(tip_xyz, dtype=np.float64), np.asarray(flex_axis, dtype=np.float64)
     d = d - a * (d @ a) / (a @ a)
