@@ -140,13 +140,19 @@ def task_rows(
 
 
 def _all_row(rows: list[dict[str, Any]], low: list[dict], base_res: list[dict], policies: list[str], overall: dict):
-    """The 'all tasks' row: every task's episodes pooled, the paired difference over task × seed."""
-    row: dict[str, Any] = {"hand": "all tasks", "object": "", "paired": overall}
+    """The 'all tasks' row over the tasks with finished runs in both arms, so that the arms' pooled
+    rates (and the baselines beside them) are over the same tasks: their episodes pooled, mean ± std
+    over their task means; the paired difference over task × seed. Where some tasks have runs of
+    one arm only, the object cell says over how many tasks the row is."""
+    both = {x["task"] for x in rows if x["fixed"].get("runs") and x["anneal"].get("runs")}
+    some = {x["task"] for x in rows if x["fixed"].get("runs") or x["anneal"].get("runs")}
+    label = "" if both == some else f"the {len(both)} of {plural(len(some), 'task')} with both arms"
+    row: dict[str, Any] = {"hand": "all tasks", "object": label, "paired": overall, "tasks": len(both)}
     for p in policies:
-        row[p] = S.pooled([r for r in base_res if r["spec"]["policy"] == p])
+        row[p] = S.pooled([r for r in base_res if r["spec"]["policy"] == p and S.task_of(r) in both])
     for m in ("fixed", "anneal"):
-        g = S.pooled([r for r in low if r["spec"]["mode"] == m])
-        task_means = [x[m]["mean"] for x in rows if x[m].get("runs")]
+        g = S.pooled([r for r in low if r["spec"]["mode"] == m and S.task_of(r) in both])
+        task_means = [x[m]["mean"] for x in rows if x["task"] in both]
         g["mean"], g["std"] = C.nanmean(task_means), S.sample_std(task_means)
         row[m] = g
     return row
@@ -252,8 +258,9 @@ def run_table(results: list[dict[str, Any]]) -> str:
 def _headline(overall: dict[str, Any], rows: list[dict[str, Any]], all_row: dict[str, Any]) -> str:
     """The paired result over all tasks in words, whatever its sign, and the pooled rates."""
     a, f = all_row["anneal"], all_row["fixed"]
+    over = f"the {plural(all_row['tasks'], 'task')} with both arms" if all_row["object"] else "all tasks"
     out = [
-        f"- annealing, all tasks pooled: **{pct_ci(a)} %**; fixed weights: **{pct_ci(f)} %**; "
+        f"- {over} pooled: annealing **{pct_ci(a)} %**; fixed weights: **{pct_ci(f)} %**; "
         + "; ".join(f"{p} baseline: **{pct_ci(all_row[p])} %**" for p in all_row if p.startswith(("replay", "zero")))
         + "\n"
     ]
@@ -356,7 +363,8 @@ def lowcost_section(
         _headline(overall, rows, all_row),
         f"### Success per task ({n} eval episodes per run and baseline, {plural(k, 'seed')} per setting)\n\n",
         success_table(rows + [all_row], policies, facts),
-        "\n'all tasks': every task's episodes pooled; its mean ± std is over the task means.\n\n",
+        "\n'all tasks': the episodes of every task with finished runs in both arms pooled; its mean ± std is "
+        "over their task means.\n\n",
         f"### Paired differences, anneal − fixed success rate ({plural(k, 'seed')}, {n} eval episodes per run)\n\n",
         paired_table(per, overall, facts),
         f"\n### Every run: result and budget ({n} eval episodes each)\n\n",

@@ -471,6 +471,30 @@ def test_summary_statistics_equal_eadex_stats(tmp_path: Path) -> None:
     assert "20 eval episodes × 3 seeds" in md and "3×20 ep." in md
 
 
+def test_the_all_tasks_row_compares_the_arms_over_the_same_tasks(tmp_path: Path) -> None:
+    """Annealing runs on two tasks, fixed runs on one: the 'all tasks' row and the headline pool both
+    arms (and the replay baseline) over that one task only, and say so."""
+    out = tmp_path / "g"
+    argv = ["--hands", "allegro", "inspire", "--objects", "box", "--seeds", "0", "1", "--demo", "hold"]
+    argv += ["--eval-episodes", "20", "--iterations", "10", "--num-envs", "4", "--out", str(out)]
+    args = grid.resolve_args(grid.build_parser().parse_args(argv))
+    specs, baselines = grid.plan(args), grid.plan_baselines(grid.plan(args), args.baselines)
+    succ = {"allegro": {"anneal": 5, "fixed": 8}, "inspire": {"anneal": 19}}
+    for s in specs:
+        k = succ[s.key.split("-")[0]].get(s.key.rsplit("-", 1)[1])
+        if k is not None:  # inspire's fixed runs never finished
+            C.write_json(grid.result_path(out, s), _fake_result(s, k, 20, 1280))
+    for b, k in zip(baselines, (7, 12)):
+        C.write_json(grid.result_path(out, b), _fake_result(b, k, 20, 0))
+    md = grid.summarize(out, specs, [], args, baselines).read_text()
+    row = {r["hand"]: r for r in _csv_rows(out / "grid_tasks.csv")}["all tasks"]
+    assert (int(row["anneal_episodes"]), _num(row["anneal_rate"])) == (40, pytest.approx(10 / 40))
+    assert (int(row["fixed_episodes"]), _num(row["fixed_rate"])) == (40, pytest.approx(16 / 40))
+    assert _num(row["replay_rate"]) == pytest.approx(7 / 20)
+    assert row["object"] == "the 1 of 2 tasks with both arms"
+    assert "- the 1 task with both arms pooled: annealing **25.0" in md
+
+
 def test_paper_protocol_sets_absolute_finger_actions(tmp_path: Path) -> None:
     """--paper-protocol: DexMachina's action space in the run config (absolute fingers), 5 seeds and the
     zero-action baseline by default; without it the CPU-budget residual fingers and 3 seeds."""
