@@ -91,6 +91,10 @@ class URDFError(ValueError):
         self.defects: tuple[Defect, ...] = tuple(defects)
         super().__init__(format_defects(self.path, self.defects))
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the ``__init__`` arguments (the default passes the message alone, which fails to unpickle)."""
+        return type(self), (self.path, self.defects), self.__dict__
+
 
 @dataclass(frozen=True)
 class MeshRef:

@@ -12,7 +12,9 @@ dead worker, close, ``make``'s choice of workers, and what forking buys and when
 from __future__ import annotations
 
 import os
+import pickle
 import signal
+from typing import Any
 
 import numpy as np
 import pytest
@@ -21,6 +23,8 @@ from backend_helpers import require_backend, scene
 from eadex.backends import ENVS_PER_WORKER, _fork_template, auto_workers, backend_class, make
 from eadex.backends.base import AssistGains, SimBackend
 from eadex.backends.subproc import SubprocBackend, worker_footprint
+from eadex.hands._fields import HandSpecError
+from eadex.urdf_model import Defect, URDFError
 
 
 def _same_run(a: SimBackend, b: SimBackend, steps: int = 24) -> None:
@@ -102,6 +106,88 @@ def test_errors_name_the_callers_shapes_and_keep_workers_in_step() -> None:
         assert b.get_state().hand_qpos.shape == (3, len(b.hand_joint_names))
     finally:
         b.close()
+
+
+class _TwoArgError(ValueError):
+    """Pickles but fails to unpickle: its ``__init__`` takes two arguments and it has no ``__reduce__``."""
+
+    def __init__(self, field_: str, problem: str) -> None:
+        super().__init__(f"{field_}: {problem}")
+
+
+class _LoadsInWorkersOnly:
+    """A reply that unpickles in a worker but fails to in the owner (process ``owner``)."""
+
+    def __init__(self, owner: int) -> None:
+        self.owner = owner
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _load_in_workers_only, (self.owner,)
+
+
+def _load_in_workers_only(owner: int) -> _LoadsInWorkersOnly:
+    if os.getpid() == owner:
+        raise ValueError("this reply cannot be unpickled in the owner")
+    return _LoadsInWorkersOnly(owner)
+
+
+def _fail_in_worker_0(sim: SimBackend, how: str, owner: int) -> Any:
+    """Worker 0 (1 of 3 envs) fails as ``how`` says; worker 1 replies."""
+    if sim.num_envs == 1:
+        if how == "spec error":
+            raise HandSpecError("spec.yaml", "gains.fingers.kp", "expected a number > 0")
+        if how == "unpicklable error":
+            raise _TwoArgError("gains.fingers.kp", "expected a number > 0")
+        return _LoadsInWorkersOnly(owner)
+    return f"reply of the failed call, worker pid {os.getpid()}"
+
+
+def _pid(_sim: SimBackend) -> int:
+    return os.getpid()
+
+
+@pytest.mark.parametrize(
+    ("how", "error", "match"),
+    [
+        ("spec error", HandSpecError, r"^spec\.yaml: gains\.fingers\.kp: expected a number > 0$"),  # its own type
+        ("unpicklable error", RuntimeError, r"^_TwoArgError: gains\.fingers\.kp: expected a number > 0$"),  # its text
+        ("unpicklable reply", RuntimeError, r"worker 0 .*cannot be unpickled: ValueError: this reply cannot be"),
+    ],
+)
+def test_a_reply_that_fails_to_unpickle_keeps_workers_in_step(how: str, error: type, match: str) -> None:
+    """Worker 0's reply cannot be unpickled in the owner as it stands: it is raised as an error, and
+    worker 1's reply to the same call is read, so the next calls read their own replies."""
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), 3, workers=2)
+    try:
+        with pytest.raises(error, match=match):
+            b.map_workers(_fail_in_worker_0, how, os.getpid())
+        assert b.map_workers(_pid) == list(b.worker_pids)
+        assert b.get_state().hand_qpos.shape == (3, len(b.hand_joint_names))
+    finally:
+        b.close()
+
+
+def test_arguments_that_do_not_pickle_for_one_worker_leave_no_reply_unread() -> None:
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), 3, workers=2)
+    try:
+        with pytest.raises(Exception, match="pickle"):  # worker 0 was sent its call, worker 1 nothing
+            b._call("__map__", {0: (worker_footprint,), 1: (lambda sim: 0,)})
+        assert b.map_workers(_pid) == list(b.worker_pids)
+    finally:
+        b.close()
+
+
+def test_spec_and_urdf_errors_survive_pickle() -> None:
+    """They are raised in workers and re-raised in the owner with their type, message and fields."""
+    spec_error = HandSpecError("./hands/x//spec.yaml", "gains.fingers.kp", "expected a number > 0")
+    urdf_error = URDFError("hand.urdf", [Defect("link 'palm'", "no inertial"), Defect("robot", "no root")])
+    for e in (spec_error, urdf_error):
+        back = pickle.loads(pickle.dumps(e))
+        assert type(back) is type(e) and str(back) == str(e) and back.args == e.args
+        assert vars(back) == vars(e)
+    assert str(spec_error).startswith("./hands/x//spec.yaml: ")  # the path as given, though ``path`` is a Path
 
 
 def test_worker_that_dies_in_step_is_restarted_with_its_settings(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -14,9 +14,11 @@ from eadex.scene import trust_validated
 
 
 def picklable(e: BaseException) -> BaseException:
-    """``e`` if it pickles (so the caller re-raises the same type), else a RuntimeError with its text."""
+    """``e`` if it survives a pickle round trip (so the caller re-raises the same type), else a
+    RuntimeError with its text: an exception can pickle yet fail to unpickle (an ``__init__`` of
+    several arguments and no ``__reduce__``), which would fail in the caller instead."""
     try:
-        pickle.dumps(e)
+        pickle.loads(pickle.dumps(e))
         return e
     except Exception:
         return RuntimeError(f"{type(e).__name__}: {e}")

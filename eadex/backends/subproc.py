@@ -41,6 +41,7 @@ when a worker dies in any other call or hangs, every worker is ended and Runtime
 from __future__ import annotations
 
 import os
+import pickle
 import socket
 import subprocess
 import sys
@@ -237,18 +238,30 @@ class SubprocBackend(Lifecycle):
         return _await(self._conns[w], self._procs[w], f"{self.backend_name} worker {w}", what)
 
     def _call(self, method: str, per_worker: dict[int, tuple[Any, ...]]) -> list[Any]:
-        """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker order."""
+        """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker
+        order. Every reply sent for is read before the first error is raised: calls stay in step."""
         self._check_open()
+        sent: list[int] = []
+        error: BaseException | None = None
         try:
             for w, args in per_worker.items():
-                self._send(w, method, args)
-            replies = [self._receive(w, method) for w in per_worker]  # every reply read: calls stay in step
+                try:
+                    self._send(w, method, args)
+                except WorkerDied:
+                    raise
+                except Exception as e:  # e.g. arguments that do not pickle: nothing reached worker w
+                    error = e
+                    break
+                sent.append(w)
+            replies = [self._receive(w, method) for w in sent]
         except RuntimeError:  # a dead or hung worker outside step: the backend is unusable
             self._kill()
             raise
         for ok, value in replies:
-            if not ok:
-                raise value
+            if not ok and error is None:
+                error = value
+        if error is not None:
+            raise error
         return [value for _, value in replies]
 
     def _all(self, method: str, *args: Any) -> list[Any]:
@@ -450,9 +463,16 @@ def _await(conn: Connection, proc: Any, who: str, what: str) -> tuple[bool, Any]
         if time.monotonic() > deadline:
             raise RuntimeError(f"{who} (pid {proc.pid}): no reply to {what} in {REPLY_TIMEOUT_S:.0f} s")
     try:
-        ok, value = conn.recv()
+        message = conn.recv_bytes()
     except (EOFError, OSError) as e:
         raise WorkerDied(f"{who} (pid {proc.pid}) closed its connection during {what}") from e
+    try:  # the message was read whole: a reply that fails to unpickle here leaves the stream in step
+        ok, value = pickle.loads(message)
+    except Exception as e:
+        why = f"{type(e).__name__}: {e}"
+        error = RuntimeError(f"{who} (pid {proc.pid}): its reply to {what} cannot be unpickled: {why}")
+        error.__cause__ = e
+        return False, error
     return bool(ok), value
 
 

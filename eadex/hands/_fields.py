@@ -21,6 +21,11 @@ class HandSpecError(ValueError):
         self.path, self.field, self.problem = Path(path), field_, problem
         super().__init__(f"{path}: {field_}: {problem}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by the ``__init__`` arguments (the default passes the message alone, which fails to
+        unpickle); ``args`` is restored as it was, since the message holds ``path`` as given."""
+        return type(self), (self.path, self.field, self.problem), {**self.__dict__, "args": self.args}
+
 
 class Fields:
     """Typed readers that raise :class:`HandSpecError` naming the spec file and the field."""
