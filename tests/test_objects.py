@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
+import shutil
 from pathlib import Path
 
 import mujoco
@@ -244,6 +247,81 @@ def test_import_arctic(name: str, shared: Path, tmp_path: Path, tmp_cache: Path)
     assert len(meta["coacd"]["parts"]["bottom"]["hash"]) == 64
 
 
+_INERT = '<inertial><mass value="{m}"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>'
+
+
+@pytest.mark.parametrize(
+    ("rpy", "axis", "expected"),
+    [
+        ("0 0 0", "0 0 -1", (0, 0, -1)),
+        (f"{math.pi / 2} 0 0", "0 0 1", (0, -1, 0)),
+        (f"0 0 {math.pi / 2}", "1 0 0", (0, 1, 0)),
+    ],
+)
+def test_arctic_hinge_rotated_origin(rpy: str, axis: str, expected: tuple, tmp_path: Path) -> None:
+    """The hinge axis comes back in the bottom frame (rotated by the joint origin's rpy); origin unchanged."""
+    urdf = tmp_path / "obj.urdf"
+    urdf.write_text(
+        f'''<robot name="obj">
+<link name="bottom">{_INERT.format(m=0.5)}</link><link name="top">{_INERT.format(m=0.1)}</link>
+<joint name="hinge" type="revolute"><parent link="bottom"/><child link="top"/>
+<origin xyz="0.1 0 0.05" rpy="{rpy}"/><axis xyz="{axis}"/><limit lower="0" upper="2" effort="1" velocity="1"/>
+</joint></robot>'''
+    )
+    h = arctic_hinge(urdf)
+    assert h["hinge_axis"] == pytest.approx(expected, abs=1e-12)
+    assert h["hinge_origin"] == pytest.approx([0.1, 0.0, 0.05]) and h["limits"] == [0.0, 2.0]
+    assert h["masses"] == [0.5, 0.1]
+
+
+def test_reimport_failure_keeps_old_asset(tmp_path: Path, tmp_cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A re-import that fails in the decomposition leaves the previous asset byte-identical and loadable."""
+    pieces = 2
+
+    def hull(v: np.ndarray, f: np.ndarray, p: decompose.CoacdParams) -> list[tuple[np.ndarray, np.ndarray]]:
+        h = trimesh.Trimesh(v, f).convex_hull
+        return [(h.vertices, h.faces)] * pieces
+
+    def snapshot(folder: Path) -> dict[str, bytes]:
+        return {str(f.relative_to(folder)): f.read_bytes() for f in sorted(folder.rglob("*")) if f.is_file()}
+
+    monkeypatch.setattr(decompose, "_run_coacd", hull)
+    b, t = trimesh.creation.box((0.1, 0.1, 0.05)), trimesh.creation.box((0.1, 0.1, 0.01))
+    b.apply_translation((0, 0, 0.025))
+    t.apply_translation((0, 0, 0.055))
+    out = tmp_path / "out"
+    hinge = {"hinge_axis": (0, 1, 0), "hinge_origin": (0.05, 0, 0.05), "limits": (0, 2), "masses": (0.5, 0.1)}
+    cfg = import_object(b, t, "thing", out_dir=out, **hinge)
+    before = snapshot(out)
+    assert "collision/top_001.obj" in before
+
+    calls: list[int] = []
+
+    def flaky(v: np.ndarray, f: np.ndarray, p: decompose.CoacdParams) -> list[tuple[np.ndarray, np.ndarray]]:
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("coacd crashed on the top part")
+        return hull(v, f, p)
+
+    monkeypatch.setattr(decompose, "_run_coacd", flaky)
+    b2 = trimesh.creation.box((0.12, 0.1, 0.05))
+    b2.apply_translation((0, 0, 0.025))
+    t2 = t.copy().apply_scale(1.01)
+    with pytest.raises(RuntimeError, match="top part"):
+        import_object(b2, t2, "thing", out_dir=out, **hinge)
+    assert snapshot(out) == before
+    assert load_object(out) == cfg
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "out"]  # no scratch folder left
+    pieces = 1  # a successful re-import replaces the asset and drops the pieces it no longer names
+    new = import_object(b2, t2, "thing", out_dir=out, **hinge)  # (bottom's 2 pieces were cached by the failed run)
+    named = [p for part in ("bottom", "top") for p in read_meta(out).raw["coacd"]["parts"][part]["pieces"]]
+    assert named == ["collision/bottom_000.obj", "collision/bottom_001.obj", "collision/top_000.obj"]
+    assert sorted(f"collision/{p.name}" for p in (out / "collision").iterdir()) == sorted(
+        [*named, "collision/coacd.json"]
+    )
+    assert (out / "bottom.obj").read_bytes() != before["bottom.obj"] and load_object(out) == new
+
+
 @pytest.mark.parametrize("name", BUILTIN)
 def test_arctic_urdf_reports_missing_stl(name: str, shared: Path) -> None:
     urdf = shared / "data" / "arctic" / "objects" / name / f"{name}.urdf"
@@ -288,6 +366,29 @@ def test_import_bad_arguments(override: dict, exc: type, pattern: str, tmp_path:
     with pytest.raises(exc, match=pattern):
         import_object(plate, plate, name, out_dir=tmp_path / "out", coacd_params=FAST, **kw)
     assert not (tmp_path / "out").exists()  # nothing written on bad input
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "pattern"),
+    [
+        ("rest_height", None, "rest_height: expected a finite number"),
+        ("rest_height", float("nan"), "rest_height: expected a finite number"),
+        ("rest_height", float("inf"), "rest_height: expected a finite number"),
+        ("rest_height", "0.1", "rest_height: expected a finite number"),
+        ("part_meshes", 5, "part_meshes: expected a list of file names"),
+        ("part_meshes", [1, 2], "part_meshes: expected a list of file names"),
+        ("hinge_axis", {"x": 1}, "hinge_axis: expected 3 finite numbers"),
+        ("urdf", None, "urdf: expected a non-empty string"),
+    ],
+)
+def test_read_meta_bad_fields(field: str, value: object, pattern: str, tmp_path: Path) -> None:
+    """A meta.json field of the wrong type or a non-finite number: ValueError naming the file and field."""
+    folder = tmp_path / "box"
+    shutil.copytree(objects.get("box").urdf.parent, folder)
+    meta = json.loads((folder / "meta.json").read_text())
+    (folder / "meta.json").write_text(json.dumps({**meta, field: value}))
+    with pytest.raises(ValueError, match=re.escape(str(folder / "meta.json")) + ": " + pattern):
+        read_meta(folder)
 
 
 def test_import_bad_meshes(tmp_path: Path, tmp_cache: Path) -> None:

@@ -15,7 +15,11 @@ The ``top`` link frame is the bottom frame translated to ``hinge_origin`` (axes 
 from __future__ import annotations
 
 import json
+import math
+import os
 import re
+import shutil
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +37,7 @@ from eadex.urdf_model import CheckReport, Defect, URDFError, inspect_urdf, load_
 MeshLike = str | Path | trimesh.Trimesh
 META_VERSION = 1
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+_PIECE_GLOB = "*_[0-9][0-9][0-9].obj"
 
 
 @dataclass(frozen=True)
@@ -73,18 +78,43 @@ class ObjectMeta:
 
 
 # ---------------------------------------------------------------- validation
-def _vec3(v: Sequence[float] | np.ndarray, field: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{field}: expected 3 finite numbers, got {np.asarray(v).tolist()}")
+def _floats(v: Any, field: str, n: int) -> np.ndarray:
+    """``v`` as ``n`` finite floats, or ValueError naming ``field``."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = np.full(0, np.nan)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{field}: expected {n} finite numbers, got {v!r}")
     return a
 
 
+def _vec3(v: Sequence[float] | np.ndarray, field: str) -> np.ndarray:
+    return _floats(v, field, 3)
+
+
 def _pair(v: Sequence[float], field: str) -> tuple[float, float]:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{field}: expected 2 finite numbers, got {np.asarray(v).tolist()}")
+    a = _floats(v, field, 2)
     return float(a[0]), float(a[1])
+
+
+def _finite(v: Any, field: str) -> float:
+    """A JSON number that is finite, or ValueError naming ``field``."""
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{field}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _text(v: Any, field: str) -> str:
+    if not isinstance(v, str) or not v:
+        raise ValueError(f"{field}: expected a non-empty string, got {v!r}")
+    return v
+
+
+def _file_names(v: Any, field: str) -> list[str]:
+    if not isinstance(v, list) or not all(isinstance(p, str) and p for p in v):
+        raise ValueError(f"{field}: expected a list of file names, got {v!r}")
+    return v
 
 
 def validate_hinge(
@@ -167,7 +197,11 @@ def import_object(
     out_dir: str | Path,
     coacd_params: CoacdParams | None = None,
 ) -> ObjectConfig:
-    """Build an asset folder in ``out_dir`` from two part meshes (bottom frame, angle 0) + hinge."""
+    """Build an asset folder in ``out_dir`` from two part meshes (bottom frame, angle 0) + hinge.
+
+    The asset is built and loaded in a scratch folder beside ``out_dir`` first: if any step fails
+    (decomposition, inertia, validation), an existing asset in ``out_dir`` is left as it was.
+    """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ValueError(f"name: expected letters, digits, '_', '-', '.', got {name!r}")
     axis, origin, lims = validate_hinge(hinge_axis, hinge_origin, limits)
@@ -180,13 +214,43 @@ def import_object(
     rest_height = float(-min(bottom.vertices[:, 2].min(), top_world.vertices[:, 2].min()))
 
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} exists and is not a folder")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    real = out.resolve()
+    tmp = Path(tempfile.mkdtemp(prefix=f".{real.name}.", dir=real.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        tmp.chmod(0o777 & ~umask)  # mkdtemp makes 0700; a new asset folder gets the usual permissions
+        files = _write_asset(tmp, name, (bottom, top), (mb, mt), axis, origin, lims, params, rest_height)
+        load_object(tmp)  # the whole folder must load before it replaces anything
+        _swap_in(tmp, out, files)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return load_object(out)
+
+
+def _write_asset(
+    out: Path,
+    name: str,
+    meshes: tuple[trimesh.Trimesh, trimesh.Trimesh],
+    masses: tuple[float, float],
+    axis: np.ndarray,
+    origin: np.ndarray,
+    lims: tuple[float, float],
+    params: CoacdParams,
+    rest_height: float,
+) -> list[str]:
+    """Write every asset file into the (empty) folder ``out``; their paths relative to it, ``meta.json`` last."""
     (out / "collision").mkdir(parents=True, exist_ok=True)
-    for old in (out / "collision").glob("*_[0-9][0-9][0-9].obj"):
-        old.unlink()
     links: list[LinkSpec] = []
     coacd_info: dict[str, Any] = {}
-    for part, mesh, mass in ((PARTS[0], bottom, mb), (PARTS[1], top, mt)):
+    written: list[str] = []
+    for part, mesh, mass in zip(PARTS, meshes, masses, strict=True):
         atomic_write_text(out / f"{part}.obj", obj_text(mesh))
+        written.append(f"{part}.obj")
         inertial = inertial_from_mesh(mesh, mass, f"{name} {part}")
         dec = decompose(mesh, params)
         files = []
@@ -194,6 +258,7 @@ def import_object(
             rel = f"collision/{part}_{k:03d}.obj"
             atomic_write_text(out / rel, obj_text(piece))
             files.append(rel)
+        written += files
         links.append(LinkSpec(part, inertial, tuple(files)))
         coacd_info[part] = {
             "hash": dec.key,
@@ -216,7 +281,7 @@ def import_object(
         "hinge_axis": list(_t3(axis)),
         "hinge_origin": list(_t3(origin)),
         "hinge_limits": list(lims),
-        "masses": [mb, mt],
+        "masses": list(masses),
         "rest_height": rest_height,
         "top_frame": "bottom frame translated to hinge_origin, axes aligned at angle 0",
         "inertials": {
@@ -226,7 +291,22 @@ def import_object(
         "coacd": coacd_doc,
     }
     atomic_write_text(out / "meta.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
-    return load_object(out)
+    return [*written, "collision/coacd.json", urdf_name, "meta.json"]
+
+
+def _swap_in(tmp: Path, out: Path, files: list[str]) -> None:
+    """Put the asset built in ``tmp`` in place of ``out``'s: a new ``out`` is ``tmp`` renamed; an
+    existing one gets each file by an atomic rename (as :func:`eadex.hands.importer.import_hand`
+    does; its other files stay), ``meta.json`` last, then loses the collision pieces no longer named."""
+    if not out.exists():
+        os.replace(tmp, out)
+        return
+    for rel in files:
+        (out / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp / rel, out / rel)
+    for old in (out / "collision").glob(_PIECE_GLOB):
+        if f"collision/{old.name}" not in files:
+            old.unlink()
 
 
 def _t3(v: np.ndarray) -> tuple[float, float, float]:
@@ -272,10 +352,10 @@ def read_meta(folder: str | Path, validate_urdf: bool = True) -> ObjectMeta:
     try:
         axis, origin, lims = validate_hinge(raw["hinge_axis"], raw["hinge_origin"], raw["hinge_limits"])
         masses = validate_masses(raw["masses"])
-        rest = float(raw["rest_height"])
-        name = str(raw["name"])
-        urdf = folder / str(raw["urdf"])
-        meshes = tuple(folder / str(p) for p in raw["part_meshes"])
+        rest = _finite(raw["rest_height"], "rest_height")
+        name = _text(raw["name"], "name")
+        urdf = folder / _text(raw["urdf"], "urdf")
+        meshes = tuple(folder / p for p in _file_names(raw["part_meshes"], "part_meshes"))
     except KeyError as e:
         raise ValueError(f"{path}: missing field {e.args[0]!r}") from e
     except ValueError as e:
@@ -317,7 +397,10 @@ def load_object(folder: str | Path) -> ObjectConfig:
 
 def arctic_hinge(urdf_path: str | Path) -> dict[str, Any]:
     """Hinge axis/origin, limits and (bottom, top) masses read from an ARCTIC two-link URDF
-    (validated by :func:`eadex.urdf_model.load_urdf`; its missing visual STL meshes are only warnings)."""
+    (validated by :func:`eadex.urdf_model.load_urdf`; its missing visual STL meshes are only warnings).
+
+    Axis and origin (m) are in the ``bottom`` frame, as :func:`import_object` takes them: the joint
+    axis rotated by the joint origin's rpy, and the origin's translation; limits in rad."""
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():
         raise FileNotFoundError(f"ARCTIC URDF not found: {urdf_path}")
@@ -333,9 +416,11 @@ def arctic_hinge(urdf_path: str | Path) -> dict[str, Any]:
             raise ValueError(f"{urdf_path}: link {part!r} has no <inertial><mass>")
         masses.append(float(link.inertial.mass))
     lim = j.limit
+    pose = np.asarray(j.origin, dtype=float) if j.origin is not None else np.eye(4)
+    axis = pose[:3, :3] @ np.asarray(j.axis, dtype=float)  # the joint frame's axis in the bottom frame
     return {
-        "hinge_axis": [float(x) for x in j.axis],
-        "hinge_origin": [float(x) for x in (j.origin[:3, 3] if j.origin is not None else np.zeros(3))],
+        "hinge_axis": [float(x) for x in axis],
+        "hinge_origin": [float(x) for x in pose[:3, 3]],
         "limits": [float(lim.lower or 0.0), float(lim.upper or 0.0)] if lim is not None else [0.0, 0.0],
         "masses": masses,
     }
