@@ -8,16 +8,17 @@ element (link / joint) it is in. :func:`inspect_urdf` runs the same checks and r
 
 Defects (the file is refused):
 
-* not well-formed XML, no ``<robot>``; a link or joint without a name, defined twice; a joint
-  without ``type`` (or an unknown one), ``<parent link>`` or ``<child link>``; a ``<geometry>``
-  that is not exactly one of box / cylinder / sphere / mesh; a number that does not parse;
+* a file that does not read as XML, no ``<robot>``; a link or joint without a name, defined
+  twice; a joint without ``type`` (or an unknown one), ``<parent link>`` or ``<child link>``; a
+  ``<geometry>`` that is not exactly one of box / cylinder / sphere / mesh, a box / sphere /
+  cylinder dimension missing or not > 0; a number that does not parse;
 * not exactly one root link; a joint whose parent or child is not a link; a link that is the
   child of two joints or not connected to the root (a kinematic loop);
 * a ``<mimic>`` of an unknown, fixed or its own joint, or mimic chains that form a cycle;
-* an ``<inertial>`` without a mass > 0; an inertia with a negative principal moment, or a
-  singular one whose moments violate the triangle inequality;
-* a zero axis on a movable joint; a revolute / prismatic joint without ``<limit>`` or with
-  lower > upper; a negative effort or velocity limit;
+* an ``<inertial>`` without a mass > 0; an ``<inertia>`` without all six entries; an inertia with
+  a negative principal moment, or a singular one whose moments violate the triangle inequality;
+* a zero axis on a movable joint; a revolute / prismatic joint without ``<limit>``, without its
+  ``lower`` and ``upper`` or with lower > upper; a negative effort or velocity limit;
 * a mesh path that leaves the asset folder (``..``, an absolute path elsewhere; ``file://`` is
   read as a path), a URI such as ``package://`` (each simulator resolves those differently, so
   they are refused), and a missing collision mesh.
@@ -254,6 +255,28 @@ def _geometry_defects(link: Any, what: str) -> Iterable[Defect]:
             yield Defect(where, f"{tag}: unsupported geometry <{kids[0].tag}> (URDF has {GEOMETRY_TAGS})")
         elif kids[0].tag == "mesh" and not kids[0].get("filename"):
             yield Defect(where, f"{tag}: <mesh> has no filename")
+        elif kids[0].tag in _SIZES:
+            yield from _size_defects(kids[0], where, tag)
+
+
+#: the dimensions a primitive needs (m), each > 0
+_SIZES = {"box": ("size",), "sphere": ("radius",), "cylinder": ("radius", "length")}
+_INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _size_defects(shape: Any, where: str, tag: str) -> Iterable[Defect]:
+    """A primitive's dimensions: present and > 0 (whether they are numbers is :func:`_numeric_defects`')."""
+    for attr in _SIZES[shape.tag]:
+        raw = shape.get(attr)
+        if raw is None:
+            yield Defect(where, f"{tag}: <{shape.tag}> has no {attr!r}")
+            continue
+        try:
+            vals = [float(x) for x in raw.split()]
+        except ValueError:
+            continue
+        if any(not v > 0 for v in vals):
+            yield Defect(where, f"{tag}: <{shape.tag} {attr}={raw!r}>: every dimension must be > 0 m")
 
 
 def _structure_defects(robot: Any) -> list[Defect]:
@@ -270,6 +293,10 @@ def _structure_defects(robot: Any) -> list[Defect]:
             if kind == "link":
                 out += _geometry_defects(el, "visual")
                 out += _geometry_defects(el, "collision")
+                for ine in el.findall("inertial/inertia"):  # yourdfpy would fill a missing one with 1 kg·m²
+                    missing = [a for a in _INERTIA if ine.get(a) is None]
+                    if missing:
+                        out.append(Defect(f"link {name!r}", f"<inertia> has no {', '.join(missing)} (all six needed)"))
                 continue
             jtype = el.get("type")
             if jtype not in JOINT_TYPES:
@@ -405,7 +432,9 @@ def _joint_defects(robot: Any) -> list[Defect]:
             out.append(Defect(where, f"a {j.type} joint needs <limit>"))
         if lim is None:
             continue
-        if j.type in ("revolute", "prismatic") and lim.lower is not None and lim.upper is not None:
+        if j.type in ("revolute", "prismatic") and (lim.lower is None or lim.upper is None):
+            out.append(Defect(where, f"a {j.type} joint's <limit> needs 'lower' and 'upper'"))
+        elif j.type in ("revolute", "prismatic"):
             if lim.lower > lim.upper:
                 out.append(Defect(where, f"lower limit {lim.lower:g} > upper limit {lim.upper:g}"))
         for attr in ("effort", "velocity"):
@@ -447,6 +476,9 @@ def _parse_xml(path: Path, report: CheckReport) -> Any:
         root = etree.parse(str(path), parser).getroot()
     except etree.XMLSyntaxError as e:
         report.defects.append(Defect("file", f"not valid XML ({e})"))
+        return None
+    except OSError as e:  # lxml's error for bytes that are not in the document's encoding
+        report.defects.append(Defect("file", f"could not be read as XML ({e})"))
         return None
     if root.tag != "robot":
         report.defects.append(Defect("file", f"root element is <{root.tag}>, not <robot>: not a URDF"))

@@ -144,6 +144,13 @@ def test_bad_spec_names_file_field_and_expectation(inspire_dir: Path, old: str, 
     assert not (Path.cwd() / "PWNED").exists() and not (inspire_dir / "PWNED").exists()  # safe_load only
 
 
+def test_a_spec_that_is_not_utf8_is_a_spec_error(inspire_dir: Path) -> None:
+    spec = inspire_dir / "spec.yaml"
+    spec.write_bytes(spec.read_bytes().replace(b"name: inspire", "name: inspir\u00e9".encode("latin-1")))
+    with pytest.raises(HandSpecError, match=r"spec.yaml: \(file\): not UTF-8 text"):
+        load_hand_spec(spec, "right")
+
+
 def _alias_bomb(levels: int) -> str:
     """``levels`` nested lists of ten aliases each: a few hundred bytes naming 10**levels strings."""
     lines = ["x0: &x0 [boom]"]

@@ -85,6 +85,21 @@ def _reversed_limits(root: etree._Element, folder: Path) -> None:
     lim.set("upper", "0")
 
 
+def _partial_inertia(root: etree._Element, folder: Path) -> None:
+    for attr in ("iyy", "izz"):  # yourdfpy would read each missing moment as 1 kg·m²
+        del _link(root, "top").find("inertial/inertia").attrib[attr]
+
+
+def _flat_box(root: etree._Element, folder: Path) -> None:
+    _link(root, "top").append(etree.fromstring('<collision><geometry><box size="0.1 0 0.1"/></geometry></collision>'))
+
+
+def _limits_without_bounds(root: etree._Element, folder: Path) -> None:
+    lim = _joint(root).find("limit")
+    for attr in ("lower", "upper"):
+        del lim.attrib[attr]
+
+
 def _missing_mesh(root: etree._Element, folder: Path) -> None:
     (folder / "collision" / "top_000.obj").unlink()
 
@@ -119,6 +134,9 @@ VARIANTS: dict[str, tuple[Edit, tuple[str, ...]]] = {
     "negative_mass": (_negative_mass, ("link 'top'", "mass must be > 0 kg, got -0.13")),
     "invalid_inertia": (_invalid_inertia, ("link 'top'", "negative principal moment")),
     "reversed_limits": (_reversed_limits, ("joint 'hinge'", "lower limit 2.6 > upper limit 0")),
+    "partial_inertia": (_partial_inertia, ("link 'top'", "<inertia> has no iyy, izz (all six needed)")),
+    "flat_box": (_flat_box, ("link 'top'", "<box size='0.1 0 0.1'>: every dimension must be > 0 m")),
+    "limits_without_bounds": (_limits_without_bounds, ("joint 'hinge'", "<limit> needs 'lower' and 'upper'")),
     "missing_mesh": (_missing_mesh, ("link 'top' collision 'top_000'", "'collision/top_000.obj' not found")),
     "escape_relative": (_escape_relative, ("link 'top' collision 'top_000'", "'../outside.obj'", "outside the asset")),
     "escape_absolute": (_escape_absolute, ("link 'top' collision 'top_000'", "absolute path outside the asset")),
@@ -207,6 +225,10 @@ def test_invalid_xml_and_missing_file(tmp_path: Path) -> None:
     bad.write_text("<robot name='x'><link name='a'></robot>")
     with pytest.raises(URDFError, match=r"bad\.urdf: file: not valid XML"):
         load_urdf(bad)
+    latin1 = tmp_path / "latin1.urdf"
+    latin1.write_bytes("<robot name='caf\u00e9'><link name='a'/></robot>".encode("latin-1"))
+    with pytest.raises(URDFError, match=r"latin1\.urdf: file: could not be read as XML"):
+        load_urdf(latin1)
     with pytest.raises(FileNotFoundError, match="nope.urdf"):
         load_urdf(tmp_path / "nope.urdf")
     assert cli_main(["assets", "check", str(tmp_path / "nope.urdf")]) == 1

@@ -185,7 +185,10 @@ def read_document(path: str | Path) -> dict[str, Any]:
         path = path / SPEC_FILE
     if not path.is_file():
         raise FileNotFoundError(f"hand spec not found: {path}")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise HandSpecError(path, "(file)", f"not UTF-8 text ({e})") from None
     try:
         doc = load_yaml(text)
         dup = duplicate_key(text)
