@@ -10,7 +10,8 @@ import pytest
 import yourdfpy
 
 from eadex.hands.importer import import_hand
-from eadex.hands.spec import HandSpecError, load_hand_spec
+from eadex.hands.spec import load_hand_spec
+from eadex.urdf_model import URDFError
 
 LIMIT = '<limit lower="0" upper="1.5" effort="1" velocity="5"/>'
 INERTIA = '<inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/>'
@@ -84,8 +85,8 @@ def test_a_continuous_joint_takes_the_limits_the_spec_gives(tmp_path: Path) -> N
     assert j1.type == "revolute" and (j1.limit.lower, j1.limit.upper) == (0.0, 1.2)
 
 
-def test_a_joint_without_lower_and_upper_limits_is_a_spec_error(tmp_path: Path) -> None:
-    with pytest.raises(HandSpecError, match=r"spec.yaml: import.joint_limits.j1: vendor joint 'j1' has no lower"):
+def test_a_joint_without_lower_and_upper_limits_is_refused_naming_the_file(tmp_path: Path) -> None:
+    with pytest.raises(URDFError, match=r"vendor_left.urdf: joint 'j1': a revolute joint's <limit> needs 'lower'"):
         _import(tmp_path, _vendor('type="revolute"><limit effort="1" velocity="5"/>'))
     assert not (tmp_path / "out").exists()
 

@@ -213,15 +213,9 @@ class _Side:
             if kind != "fixed":
                 a = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
                 axis = tuple(float(v) for v in a / np.linalg.norm(a))  # type: ignore[assignment]
-                if name in opts.joint_limits:
-                    lo, hi = opts.joint_limits[name]
-                elif j.limit is None or j.limit.lower is None or j.limit.upper is None:
-                    raise self.fail(
-                        f"import.joint_limits.{name}",
-                        f"vendor joint {j.name!r} has no lower and upper limit: give them here ([lower, upper])",
-                    )
-                else:
-                    lo, hi = j.limit.lower, j.limit.upper
+                # a continuous joint has its limits here (above); load_urdf refused a revolute or
+                # prismatic one without lower and upper
+                lo, hi = opts.joint_limits[name] if name in opts.joint_limits else (j.limit.lower, j.limit.upper)
                 vel = float(j.limit.velocity or 0.0) if j.limit is not None else 0.0
                 if vel <= 0:
                     vel = DEFAULT_VELOCITY
