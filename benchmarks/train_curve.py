@@ -24,11 +24,22 @@ from pathlib import Path
 from typing import Any
 
 
+def evaluate_point(env: Any, act: Any, episodes: int, seed: int) -> dict[str, Any]:
+    """One evaluation point: ``env`` re-seeded with ``seed`` first (``EaDexEnv.reset(seed=...)``),
+    then ``episodes`` episodes of ``act`` (``eadex.evaluate.rollout_episodes``, whose reset draws the
+    set-ups from the re-seeded generator). Every point of both arms thus starts from the same seeded
+    state and rolls out on the same set-ups, whatever earlier episodes (early terminations
+    auto-reset envs and draw from the generator) consumed."""
+    from eadex.evaluate import rollout_episodes
+
+    env.reset(seed=seed)
+    return rollout_episodes(env, act, episodes)
+
+
 def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
     """Train one (setting, seed) within the time budget; return its curve rows."""
     import torch
 
-    from eadex.evaluate import rollout_episodes
     from eadex.train import TrainConfig, Trainer
 
     torch.set_num_threads(1)
@@ -46,8 +57,10 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
         cfg = replace(cfg, annealing=replace(cfg.resolved_annealing(), enabled=False))
     run_dir = Path(args["out"]) / f"{'anneal' if args['anneal'] else 'fixed'}-s{args['seed']}"
     tr = Trainer(cfg, run_dir)
-    # evaluation runs on its own envs so that it never disturbs the training episodes
-    eval_env = cfg.make_env(num_envs=min(8, args["eval_episodes"]), seed=10_000 + cfg.seed, task=cfg.eval_task())
+    # evaluation runs on its own envs so that it never disturbs the training episodes; it is re-seeded
+    # at every point (evaluate_point), so both arms of a seed are scored on the same set-ups throughout
+    eval_seed = 10_000 + cfg.seed
+    eval_env = cfg.make_env(num_envs=min(8, args["eval_episodes"]), seed=eval_seed, task=cfg.eval_task())
     rows: list[dict[str, Any]] = []
     budget = args["minutes"] * 60.0
     start = time.time()
@@ -68,7 +81,7 @@ def run_one(args: dict[str, Any]) -> list[dict[str, Any]]:
         }
         if (m["epoch"] + 1) % args["eval_every"] == 0:
             t0 = time.time()
-            res = rollout_episodes(eval_env, tr.policy(), args["eval_episodes"])
+            res = evaluate_point(eval_env, tr.policy(), args["eval_episodes"], eval_seed)
             row["eval_success"] = res["success_rate"]
             eval_time += time.time() - t0
         rows.append(row)

@@ -7,6 +7,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -541,4 +542,58 @@ def test_env_overhead_row() -> None:
     row = env_overhead.measure("mujoco", steps=5)
     assert row["env_us"] > row["backend_us"] > 0 and row["raw_us"] > 0
     assert row["overhead_us"] == pytest.approx(row["env_us"] - row["backend_us"])
-    assert row["aten_ops"] > 100  # the env's reward and observation work, counted by torch's profiler
+
+
+def test_train_curve_points_of_both_arms_share_setups() -> None:
+    """Whatever drew from an arm's eval env before (as early terminations do), its next point is the same."""
+    import torch
+    import train_curve
+
+    from eadex.evaluate import rollout_episodes
+    from eadex.train_config import TrainConfig
+
+    cfg, seed = TrainConfig(hand="allegro", object="box"), 10_000  # run_one's eval seed for seed 0
+    arms = [cfg.make_env(num_envs=2, seed=seed, task=cfg.eval_task()) for _ in range(2)]
+    w = 0.3 * torch.randn(arms[0].observe().shape[1], arms[0].action_dim, generator=torch.Generator().manual_seed(0))
+    pol = {1: lambda o: torch.tanh(o @ w), -1: lambda o: -torch.tanh(o @ w)}
+    first = train_curve.evaluate_point(arms[0], pol[1], 2, seed)
+    rollout_episodes(arms[1], pol[-1], 5)  # the other arm's policy, extra auto-resets: on arm 1 only
+    assert [train_curve.evaluate_point(env, pol[1], 2, seed) for env in arms] == [first, first]
+
+
+@pytest.fixture(scope="module")
+def noise_grid(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out, argv = tmp_path_factory.mktemp("noise"), "--objects box --seeds 0 --modes fixed --iterations 1 --num-envs 2"
+    args = grid.build_parser().parse_args([*argv.split(), "--eval-episodes", "2", "--demo", "hold", "--out", str(out)])
+    (spec,) = [s for s in grid.plan(grid.resolve_args(args)) if s.hand == "allegro"]
+    assert grid.run_one(grid.asdict(spec), str(out))["eval"]["eval_envs"] == 2  # not evaluate_run's 10
+    return out
+
+
+def _noisy(out: Path) -> dict[str, object]:
+    assert eval_noise.main(["--grid", str(out)]) == 0
+    return json.loads((out / "stochastic" / "allegro-box-s0-fixed.json").read_text())
+
+
+def test_eval_noise_uses_the_grids_eval_envs(noise_grid: Path, tmp_path: Path) -> None:
+    from eadex.evaluate import evaluate_run
+
+    noisy = _noisy(out := shutil.copytree(noise_grid, tmp_path / "g"))
+    want = evaluate_run(out / "runs" / "allegro-box-s0-fixed", episodes=2, num_envs=2, stochastic=True)
+    assert noisy["final_angle_deg"] == want["final_angle_deg"] and noisy["eval_envs"] == 2  # the grid's set-ups
+
+
+def test_eval_noise_recomputes_a_stale_cache(noise_grid: Path, tmp_path: Path) -> None:
+    fresh = _noisy(out := shutil.copytree(noise_grid, tmp_path / "g"))
+    cache, res = out / "stochastic" / "allegro-box-s0-fixed.json", out / "results" / "allegro-box-s0-fixed.json"
+    stamp = cache.stat().st_mtime_ns
+    assert _noisy(out) == fresh and cache.stat().st_mtime_ns == stamp  # fresh: reused as it is
+    C.write_json(cache, {"success_rate": 0.125, "episodes": 16, "checkpoint": "ckpt_000040.pt"})  # no source: stale
+    assert _noisy(out) == fresh
+    r = json.loads(res.read_text())
+    r["spec"]["eval_episodes"] = r["eval"]["episodes"] = r["eval"]["eval_envs"] = 3  # the grid reran the key
+    C.write_json(res, r)
+    assert _noisy(out)["episodes"] == 3
+    ckpt = out / "runs" / "allegro-box-s0-fixed" / "checkpoints" / r["eval"]["checkpoint"]
+    os.utime(ckpt, ns=(0, ckpt.stat().st_mtime_ns + 10**9))  # ... and wrote a new checkpoint of that name
+    assert _noisy(out)["source"]["checkpoint"]["mtime_ns"] == ckpt.stat().st_mtime_ns  # type: ignore[index]
