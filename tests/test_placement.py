@@ -72,3 +72,19 @@ def test_no_randomisation_when_ranges_are_zero() -> None:
         assert np.allclose(env.sim.get_state().object_pos, env.demo.object_pos[0])
     finally:
         env.close()
+
+
+def test_placement_wrist_benchmark_measures_the_lag_it_reports() -> None:
+    """benchmarks/placement_wrist.py: no lag at yaw 0 (the reference is the demo), and on the
+    built-in allegro × box demo a 15° turn lags the turned wrist rotation (the README's known limit)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "placement_wrist.py"
+    spec = importlib.util.spec_from_file_location("placement_wrist", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.measure("allegro", "box", np.zeros(1))["max_deg"] < 1e-6
+    turned = bench.measure("allegro", "box", np.radians([-15.0]))
+    assert turned["max_deg"] > 5.0 and 0 < turned["frames_over_2deg"] < turned["frames"]
