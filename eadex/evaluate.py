@@ -75,14 +75,17 @@ def rollout_episodes(
     compute_add: bool = False,
     max_steps: int | None = None,
     on_step: StepHook | None = None,
+    reset: bool = True,
 ) -> dict[str, Any]:
     """Run ``act(obs) -> actions`` until ``episodes`` episodes have finished (:func:`eadex.rollout.rollout`;
     RolloutBudgetError when ``max_steps`` ends first) and aggregate them (module docstring): success
     rate and Wilson interval, per-episode final angles (deg) and their mean, mean length (control
     steps), diverged count, and with ``compute_add`` the mean ADD-AUC and ADD-AUC3 (and the
     per-episode ADD-AUC3 values, ``add_auc3_episodes``). ``on_step``:
-    :func:`~eadex.rollout.rollout`'s per-step hook (e.g. an :class:`~eadex.recorder.EpisodeRecorder`)."""
-    results = rollout(env, act, episodes, max_steps=max_steps, trajectories=compute_add, on_step=on_step)
+    :func:`~eadex.rollout.rollout`'s per-step hook (e.g. an :class:`~eadex.recorder.EpisodeRecorder`).
+    ``reset``: the rollout resets ``env`` first; False when the caller just reset it (as the
+    rollout would: the same set-ups), e.g. to draw the start frame."""
+    results = rollout(env, act, episodes, max_steps=max_steps, trajectories=compute_add, on_step=on_step, reset=reset)
     s = summarize(results)
     out: dict[str, Any] = {
         **success_summary([r.success for r in results]),
@@ -143,7 +146,10 @@ def _evaluate(
             fn: Any = lambda o: zeros  # noqa: E731 - zero actions (replay mode ignores them)
         else:
             fn = act(env)
-        res = rollout_episodes(env, fn, episodes, compute_add=True, on_step=rec)
+        if rec is not None:  # the reset the rollout would do (same draws), then the start frame
+            env.reset()
+            rec.grab(0)
+        res = rollout_episodes(env, fn, episodes, compute_add=True, on_step=rec, reset=rec is None)
     finally:
         env.close()
         if rec is not None:

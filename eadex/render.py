@@ -1,5 +1,9 @@
 """Videos of the task from MuJoCo's offscreen renderer: a policy rollout or a demo replay, headless.
 
+A run folder's video is the run's first evaluation episode: the env :func:`eadex.evaluate.evaluate_run`
+scores (:meth:`TrainConfig.eval_task`, the run's backend, the evaluation seed), with one env. Any
+backend renders: :class:`eadex.recorder.EpisodeRecorder` mirrors PyBullet / SAPIEN states into MuJoCo.
+
 The drawing itself (colours, camera, :class:`~eadex.drawing.FrameRenderer` and its overlays,
 headless GL selection) lives in :mod:`eadex.drawing`; this module builds videos from sources: a
 demo, a run folder, or one episode of a policy (:func:`render_episode`).
@@ -107,12 +111,28 @@ def demo_source(spec: str, obj: str | None = None, human: str | None = None) -> 
     return src
 
 
-def run_source(run_dir: str | Path, seed: int = 12345) -> Source:
-    """A policy-rollout :class:`Source` from a run folder (``config.json`` + its newest valid checkpoint)."""
+@dataclass
+class RunSource(Source):
+    """A run folder's policy rollout: a :class:`Source` whose ``config`` is the run's
+    :class:`~eadex.train_config.TrainConfig` and ``seed`` the evaluation seed its env is built with
+    (None: :data:`eadex.evaluate.DEFAULT_EVAL_SEED`, ``eval``'s)."""
+
+    seed: int | None = None
+
+
+def run_source(run_dir: str | Path, seed: int | None = None, backend: str | None = None) -> RunSource:
+    """A policy-rollout :class:`Source` from a run folder (``config.json`` + its newest valid
+    checkpoint), rendered by :func:`render` as :func:`eadex.evaluate.evaluate_run` evaluates it
+    with ``seed`` (None: the evaluation's default) and one env: the same first episode. ``backend``
+    overrides the run's own backend (as ``evaluate_run``'s does; None: the run's)."""
+    from dataclasses import replace
+
     from eadex.train_config import load_run_config
 
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
+    if backend:
+        cfg = replace(cfg, backend=backend)
     demo = None
     if cfg.demo_path:
         from eadex.demo.retargeted import RetargetedDemo
@@ -125,7 +145,7 @@ def run_source(run_dir: str | Path, seed: int = 12345) -> Source:
     from eadex.evaluate import read_checkpoint
 
     ckpt, state = read_checkpoint(run_dir)
-    src = Source(hand=cfg.hand, object=cfg.object, demo=demo, config=cfg, label=f"policy {run_dir.name}")
+    src = RunSource(hand=cfg.hand, object=cfg.object, demo=demo, config=cfg, label=f"policy {run_dir.name}", seed=seed)
     src.policy = lambda env: _policy_for(env, cfg, ckpt, state)
     return src
 
@@ -134,7 +154,7 @@ def _policy_for(env: Any, cfg: Any, ckpt: Path, state: dict[str, Any]) -> Callab
     from eadex.evaluate import load_policy
     from eadex.vecenv import RslRlVecEnv
 
-    vec = RslRlVecEnv(env)
+    vec = RslRlVecEnv(env, env.observe())  # no reset here, as in evaluate_run: render's reset draws the set-up
     actor = load_policy(vec, cfg.ppo.rsl_rl_cfg(), state, ckpt)
     return lambda obs: actor(vec._wrap(obs))
 
@@ -267,10 +287,42 @@ def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> tuple[P
         return write_video_h264(frames, path, fps), None
     except FFmpegNotFoundError:
         pass
-    folder = path.with_name(path.stem + "_frames")
-    for i, fr in enumerate(frames):
-        save_png(fr, folder / f"{i:05d}.png")
-    return None, folder
+    return None, write_frames(frames, path.with_name(path.stem + "_frames"))
+
+
+def write_frames(frames: Sequence[np.ndarray], folder: Path) -> Path:
+    """PNG frames ``00000.png`` ... as the whole content of ``folder``: written into a fresh folder
+    beside it, which then replaces the old one (renamed aside, then removed). Nothing of an
+    earlier, longer clip is left; when writing fails, the old folder stays as it was."""
+    import shutil
+    import uuid
+
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tag = f".{folder.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    tmp, old = folder.with_name(tag + ".tmp"), folder.with_name(tag + ".old")
+    tmp.mkdir()
+    try:
+        for i, fr in enumerate(frames):
+            save_png(fr, tmp / f"{i:05d}.png")
+        had_old = folder.exists() or folder.is_symlink()
+        if had_old:
+            os.replace(folder, old)
+        try:
+            os.replace(tmp, folder)
+        except BaseException:
+            if had_old:
+                os.replace(old, folder)
+            raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if had_old:
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            old.unlink(missing_ok=True)
+    return folder
 
 
 def save_png(img: np.ndarray, path: Path) -> Path:
@@ -306,6 +358,7 @@ class RenderResult:
     final_angle_deg: float
     success: bool | None
     notes: list[str]
+    backend: str = "mujoco"  # the simulator the episode ran on
 
 
 def render(
@@ -322,6 +375,8 @@ def render(
     snapshot: str | Path | None = "auto",
     colors: SceneColors | None = None,
     layout: Literal["auto", "overlay", "side-by-side"] = "auto",
+    seed: int | None = None,
+    backend: str | None = None,
 ) -> RenderResult:
     """Render one episode of ``source`` (run folder, demo ``.npz``, ``hold:H:O``, ``builtin:H:O``) to
     ``out`` (H.264 MP4).
@@ -330,7 +385,16 @@ def render(
     ``snapshot="auto"`` also writes the middle frame as ``{out stem}.png`` (None: no snapshot).
     ``layout``: ``"side-by-side"`` puts the retargeted robot hands (left panel) next to the human
     skeleton / reference keypoints with the robot hidden (right panel); ``"overlay"`` draws both in
-    one view; ``"auto"`` = side by side for a demo with a human skeleton, overlay otherwise."""
+    one view; ``"auto"`` = side by side for a demo with a human skeleton, overlay otherwise.
+
+    A run folder (or a :func:`run_source`) is rolled out on the env :func:`eadex.evaluate.evaluate_run`
+    evaluates on, with one env: the run's :meth:`~eadex.train_config.TrainConfig.eval_task` (no object
+    assistance, no random start), its backend, the evaluation seed (``seed``, default the source's:
+    12345, as ``eval``), so the video is ``eval RUN --num-envs 1``'s first episode. A demo replays on
+    MuJoCo with seed 0 unless ``backend`` / ``seed`` say otherwise. ``backend`` is an explicit choice
+    of another simulator (e.g. ``"mujoco"`` for a run trained elsewhere); every backend renders."""
+    from dataclasses import replace
+
     from eadex.env import EaDexEnv
     from eadex.recorder import EpisodeRecorder
     from eadex.rollout import rollout
@@ -344,24 +408,28 @@ def render(
     else:
         src = demo_source(str(source), obj=obj, human=human)
     mode: Literal["train", "replay"] = "train" if src.policy is not None else "replay"
-    env = EaDexEnv(
-        backend="mujoco",
-        hand=src.hand,
-        object=src.object,
-        demo=src.demo,
-        num_envs=1,
-        seed=0,
-        config=src.config.task if src.config is not None else None,
-        mode=mode,
-    )
+    if src.config is not None:  # a run: built exactly as evaluate_run builds its env
+        import torch
+
+        cfg = replace(src.config, backend=backend) if backend else src.config
+        from eadex.evaluate import DEFAULT_EVAL_SEED
+
+        s = seed if seed is not None else getattr(src, "seed", None)
+        s = DEFAULT_EVAL_SEED if s is None else int(s)
+        torch.manual_seed(s)
+        env = cfg.make_env(num_envs=1, seed=s, mode=mode, task=cfg.eval_task())
+    else:
+        env = EaDexEnv(backend=backend or "mujoco", hand=src.hand, object=src.object, demo=src.demo, num_envs=1,
+                       seed=0 if seed is None else seed, mode=mode)  # fmt: skip
+    used = env.backend_name
     rec: EpisodeRecorder | None = None
     try:
         side = layout == "side-by-side" or (layout == "auto" and bool(src.human) and src.policy is None)
         rec = EpisodeRecorder(env, (0,), width=width, height=height, every=every, max_frames=max_frames,
                               camera=camera, colors=colors, source=src, side_by_side=side, title=src.label,
                               stop_when_done=True)  # fmt: skip
-        act = src.policy(env) if src.policy is not None else None
-        env.reset()
+        act = src.policy(env) if src.policy is not None else None  # before the reset, as evaluate_run
+        env.reset()  # the one reset: the set-up evaluate_run's rollout draws first
         rec.grab(0)
         rollout(env, act, 1, on_step=rec, max_steps=env.max_episode_steps, reset=False)
     finally:
@@ -377,7 +445,8 @@ def render(
     notes = list(src.notes)
     if video is None:
         notes.append(f"no ffmpeg with an H.264 encoder (see eadex.video.ffmpeg_exe); wrote PNG frames to {folder}")
-    return RenderResult(video, folder, snap, len(frames), rec.fps, math.degrees(rec.angle[0]), rec.success[0], notes)
+    return RenderResult(video, folder, snap, len(frames), rec.fps, math.degrees(rec.angle[0]), rec.success[0], notes,
+                        used)  # fmt: skip
 
 
 __all__ = [
@@ -385,6 +454,7 @@ __all__ = [
     "EpisodeClip",
     "FrameRenderer",
     "RenderResult",
+    "RunSource",
     "SceneColors",
     "colorize",
     "demo_source",
@@ -392,5 +462,6 @@ __all__ = [
     "render_episode",
     "rsl_rl_policy",
     "run_source",
+    "write_frames",
     "write_video",
 ]

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 from eadex.evaluate import evaluate_baseline, evaluate_run
 from eadex.task import hold_demo
@@ -45,3 +48,33 @@ def test_evaluation_starts_every_episode_at_the_demo_start_whatever_the_run_trai
     cfg = TrainConfig(task=replace(TrainConfig().task, random_start=True), curriculum=CurriculumConfig())
     assert cfg.train_task().random_start and cfg.train_task().object_assist
     assert not cfg.eval_task().random_start and not cfg.eval_task().object_assist
+
+
+def test_eval_video_starts_at_the_reset_state_and_leaves_the_episodes_unchanged(
+    tmp_path: Path, gl_ok: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``eval --video`` films from the reset state (frame 0, as render_episode), then every 2nd step
+    until the episode ends (the auto-reset state is not drawn): 1 + (length - 1) // 2 frames; the
+    evaluated episodes are those of the same evaluation without video."""
+    import eadex.recorder as rec_mod
+    from eadex.video import probe
+
+    demo = tmp_path / "hold.npz"
+    hold_demo("inspire", frames=40).save(demo)
+    cfg = TrainConfig(hand="inspire", object="box", demo_path=str(demo))
+    drawn: list[int] = []  # control step of every frame drawn
+    orig = rec_mod.EpisodeRecorder.grab
+
+    def spy(self: Any, step: int = 0, angles: Any = None) -> None:
+        n = sum(len(f) for f in self.frames.values())
+        orig(self, step, angles)
+        drawn.extend([step] * (sum(len(f) for f in self.frames.values()) - n))
+
+    monkeypatch.setattr(rec_mod.EpisodeRecorder, "grab", spy)
+    filmed = evaluate_baseline(cfg, "replay", episodes=2, num_envs=2, seed=11, video=tmp_path / "v.mp4")
+    plain = evaluate_baseline(cfg, "replay", episodes=2, num_envs=2, seed=11)
+    assert filmed["final_angle_deg"] == plain["final_angle_deg"]
+    assert filmed["add_auc3_episodes"] == plain["add_auc3_episodes"]
+    (v,) = filmed["videos"]
+    assert v["steps"] == 39 and drawn == list(range(0, v["steps"], 2))  # from step 0, the reset state
+    assert v["frames"] == probe(v["path"]).frames == 1 + (v["steps"] - 1) // 2

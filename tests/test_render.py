@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -111,3 +112,87 @@ def test_side_by_side_shows_robot_left_and_hides_it_right(tmp_path: Path, gl_ok:
     assert left["right_hand_green"] > 0.003 and left["left_hand_blue"] > 0.003, left
     assert right["right_hand_green"] < 1e-4 and right["left_hand_blue"] < 1e-4, right  # robot hidden there
     assert right["object_orange"] > 0.003, right  # ... but the object is shown
+
+
+def test_rendering_a_run_films_its_first_evaluation_episode(
+    tmp_path: Path, gl_ok: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``render RUN`` shows what ``eval RUN`` scores: a run trained on PyBullet with random starts and
+    the object assistance is filmed on PyBullet, on the evaluation task, with the evaluation seed and
+    one reset: the same object placement, length and outcome as evaluate_run's first episode."""
+    from dataclasses import replace
+
+    import eadex.env as env_mod
+    from eadex.evaluate import evaluate_run
+    from eadex.render import render, run_source
+    from eadex.task import hold_demo
+    from eadex.train import PPOConfig, TrainConfig, Trainer
+
+    demo = tmp_path / "hold.npz"
+    hold_demo("inspire", frames=40).save(demo)
+    ppo = PPOConfig(num_steps_per_env=8, num_learning_epochs=1, num_mini_batches=1, hidden_dims=(16,))
+    cfg = TrainConfig(hand="inspire", object="box", backend="pybullet", num_envs=2, iterations=1, seed=7,
+                      demo_path=str(demo), checkpoint_every=1, ppo=ppo,
+                      task=replace(TrainConfig().task, random_start=True, object_assist=True))  # fmt: skip
+    run = tmp_path / "run"
+    tr = Trainer(cfg, run)
+    tr.train_iteration()
+    tr.close()
+
+    setups: list[tuple[str, list[float]]] = []  # (backend, object pose) after every reset
+    orig = env_mod.EaDexEnv.reset
+
+    def spy(self: Any, *a: Any, **kw: Any) -> Any:
+        obs = orig(self, *a, **kw)
+        st = self.sim.get_state()
+        setups.append((self.backend_name, [*st.object_pos[0].tolist(), *st.object_quat[0].tolist()]))
+        return obs
+
+    monkeypatch.setattr(env_mod.EaDexEnv, "reset", spy)
+    res = render(run_source(run, seed=21), tmp_path / "run.mp4", width=160, height=120, snapshot=None)
+    filmed, setups[:] = list(setups), []
+    ev = evaluate_run(run, episodes=1, num_envs=1, seed=21)
+    assert len(filmed) == 1 and filmed == setups  # one reset, the same set-up on the same backend
+    assert res.backend == ev["backend"] == "pybullet"
+    assert res.success == (ev["success_rate"] == 1.0)
+    assert res.final_angle_deg == pytest.approx(ev["final_angle_deg"][0], abs=1e-9)
+    length = int(ev["episode_length_mean"])  # a whole episode from the demo's first frame
+    assert length == 39 and res.frames == 1 + (length - 1) // 2  # start frame + every 2nd step
+
+
+def test_png_fallback_leaves_exactly_the_latest_frames(
+    tmp_path: Path, gl_ok: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without an H.264 ffmpeg, a second, shorter render replaces the PNG folder of the first (no
+    stale frames), and a write that fails keeps the folder as it was."""
+    import eadex.render as R
+    import eadex.video
+    from eadex.video import FFmpegNotFoundError
+
+    def no_ffmpeg(*a: Any, **kw: Any) -> Any:
+        raise FFmpegNotFoundError("no ffmpeg (test)")
+
+    monkeypatch.setattr(eadex.video, "write_mp4", no_ffmpeg)
+    out = tmp_path / "clip.mp4"
+    r1 = R.render("hold:inspire:box", out, width=160, height=120, max_frames=6, snapshot=None)
+    r2 = R.render("hold:inspire:box", out, width=160, height=120, max_frames=3, snapshot=None)
+    assert (r1.frames, r2.frames, r2.video) == (6, 3, None)
+    assert r2.frames_dir == tmp_path / "clip_frames"
+    names = ["00000.png", "00001.png", "00002.png"]
+    assert sorted(p.name for p in r2.frames_dir.iterdir()) == names
+    before = {n: (r2.frames_dir / n).read_bytes() for n in names}
+
+    calls = [0]
+    orig = R.save_png
+
+    def failing(img: np.ndarray, path: Path) -> Path:
+        calls[0] += 1
+        if calls[0] == 2:
+            raise OSError("disk full (test)")
+        return orig(img, path)
+
+    monkeypatch.setattr(R, "save_png", failing)
+    with pytest.raises(OSError, match="disk full"):
+        R.write_video([np.zeros((8, 8, 3), np.uint8)] * 5, out, 30.0)
+    assert {p.name: p.read_bytes() for p in r2.frames_dir.iterdir()} == before  # the old folder, untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip_frames"]  # no temporary folder left
