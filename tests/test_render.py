@@ -115,7 +115,7 @@ def test_side_by_side_shows_robot_left_and_hides_it_right(tmp_path: Path, gl_ok:
 
 
 def test_rendering_a_run_films_its_first_evaluation_episode(
-    tmp_path: Path, gl_ok: None, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, gl_ok: None, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """``render RUN`` shows what ``eval RUN`` scores: a run trained on PyBullet with random starts and
     the object assistance is filmed on PyBullet, on the evaluation task, with the evaluation seed and
@@ -158,6 +158,12 @@ def test_rendering_a_run_films_its_first_evaluation_episode(
     assert res.final_angle_deg == pytest.approx(ev["final_angle_deg"][0], abs=1e-9)
     length = int(ev["episode_length_mean"])  # a whole episode from the demo's first frame
     assert length == 39 and res.frames == 1 + (length - 1) // 2  # start frame + every 2nd step
+    from eadex.cli import main  # the CLI passes --seed and --backend through
+
+    out = tmp_path / "cli.mp4"
+    args = ["render", str(run), "-o", str(out), "--seed", "21", "--backend", "pybullet", "--no-snapshot"]
+    assert main([*args, "--width", "160", "--height", "120"]) == 0
+    assert f"final lid angle {res.final_angle_deg:.1f}°" in capsys.readouterr().out
 
 
 def test_png_fallback_leaves_exactly_the_latest_frames(

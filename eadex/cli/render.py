@@ -28,6 +28,8 @@ def _render(args: argparse.Namespace) -> int:
         camera=cam,
         snapshot=None if args.no_snapshot else "auto",
         layout=args.layout,
+        seed=args.seed,
+        backend=args.backend,
     )
     where = res.video if res.video is not None else res.frames_dir
     print(
@@ -42,6 +44,8 @@ def _render(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add ``render``."""
+    from eadex import backends
+
     p = sub.add_parser(
         "render",
         help="H.264 MP4 of a policy rollout (RUN folder) or a demo replay (DEMO.npz, builtin:H:O, hold:H:O)",
@@ -58,6 +62,18 @@ def register(sub: Any) -> None:
         default=None,
         metavar="SEQ.npy",
         help="processed ARCTIC sequence whose human hand skeleton is drawn over the scene",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="set-up seed (default: a run's evaluation seed 12345, i.e. its first evaluation episode; 0 for a demo)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=backends.names(),
+        default=None,
+        help="simulator that steps the episode (default: a run's own backend; MuJoCo for a demo); drawn by MuJoCo",
     )
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
