@@ -191,3 +191,56 @@ def test_flags_that_would_be_ignored_are_refused_before_anything_runs(
     run.mkdir()
     assert main(["render", str(run), "-o", str(tmp_path / "r.mp4"), "--object", "mixer"]) == 1
     assert "is a run folder: --object and --human apply to a demo source only" in capsys.readouterr().err
+
+
+def _raw_take(folder: Path, meta: dict[str, object], name: str = "take_01") -> Path:
+    """A 4-frame raw take on the box (skeleton-hand parameters, hands beside the box)."""
+    from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack, write_raw
+    from eadex.demo.skeleton import SkeletonHand, model_meta
+
+    t = 4
+    hand = {
+        s: ManoTrack(
+            rot=np.tile([0.0, 1.5, 0.0], (t, 1)),
+            pose=np.zeros((t, 45)),
+            trans=np.tile([-0.15, y, 0.12], (t, 1)),
+            shape=np.zeros(10),
+            fitting_err=np.zeros(t),
+        )
+        for s, y in (("right", -0.08), ("left", 0.08))
+    }
+    obj = ObjectTrack(arti=np.linspace(0, 0.3, t), rot=np.zeros((t, 3)), trans=np.zeros((t, 3)))
+    seq = ArcticSequence(name, hand["right"], hand["left"], obj, meta={**model_meta(SkeletonHand()), **meta})
+    write_raw(seq, folder)
+    return folder / name
+
+
+def test_retarget_refuses_a_camera_frame_take(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """An older `eadex capture` take (hands and object in the camera frame: x right, y down, z
+    forward) is refused by name, not retargeted as if the camera frame were the z-up world."""
+    from eadex import objects
+    from eadex.demo.arctic import read_raw
+    from eadex.demo.retarget import human_from_sequence
+
+    old = _raw_take(tmp_path / "old", {"world_frame": "camera (x right, y down, z forward)", "object": "box"})
+    args = ["retarget", str(old), "--hand", "inspire", "--no-penetration", "--json"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert str(tmp_path / "old" / "misc.json") in err and "meta.world_frame is 'camera (x right" in err
+    with pytest.raises(ValueError, match=r"sequence 'take_01'.*meta\.world_frame is 'camera"):
+        human_from_sequence(read_raw(old.parent, old.name), objects.get("box"), sigma=0.0)
+    # the same take in the z-up world is accepted
+    new = _raw_take(tmp_path / "new", {"world_frame": "world (z-up)", "object": "box"})
+    assert human_from_sequence(read_raw(new.parent, new.name), objects.get("box"), sigma=0.0).keypoints
+
+
+def test_capture_needs_a_valid_camera_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["capture", "--source", f"folder:{tmp_path}", "--out", str(tmp_path / "out"), "--offline"]
+    assert main(base) == 1
+    assert "camera's world <- camera pose is required: --camera-pose" in capsys.readouterr().err
+    assert main([*base, "--camera-pose", "0", "0", "1", "0.5", "0", "0", "0"]) == 1
+    assert "--camera-pose: quat_wxyz [0.5, 0.0, 0.0, 0.0] is not a unit quaternion" in capsys.readouterr().err
+    (tmp_path / "cam.json").write_text(json.dumps({"position_m": [0, 0, 1], "quat_wxyz": [1, 0, 0]}))
+    assert main([*base, "--camera-pose-file", str(tmp_path / "cam.json")]) == 1
+    assert "cam.json: quat_wxyz must be 4 finite numbers" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

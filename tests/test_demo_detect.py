@@ -126,6 +126,31 @@ def test_known_non_mirrored_photo(shared: Path, detector: HandDetector) -> None:
         assert selfie.detect(img)[0].handedness == "left"
 
 
+def test_mirrored_detector_on_a_flipped_frame_sees_the_plain_frame(shared: Path, detector: HandDetector) -> None:
+    """A horizontally flipped (selfie) frame through ``mirrored=True`` gives what the plain frame gives:
+    the same label, 3D chirality, pixel and world landmarks (mirrored.py of the review: the label was
+    swapped back but the landmarks stayed mirrored, a left-handed shape under 'right')."""
+    import cv2
+
+    frames = [load_rgb(_photos(shared, c)[0]) for c in ("four", "rock")]
+    cap = cv2.VideoCapture(str(shared / "data/human/human_hand_video.mp4"))  # the real right-hand video
+    for i in (120, 300):
+        cap.set(cv2.CAP_PROP_POS_FRAMES, i)
+        ok, bgr = cap.read()
+        assert ok
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    with HandDetector(detector.model_path, mirrored=True) as selfie:
+        for img in frames:
+            a, b = detector.detect(img), selfie.detect(np.ascontiguousarray(img[:, ::-1]))
+            assert len(a) == len(b) >= 1
+            for ha, hb in zip(a, b, strict=True):
+                assert hb.handedness == ha.handedness == _chirality_3d(ha.world_landmarks_m)
+                assert _chirality_3d(hb.world_landmarks_m) == ha.handedness
+                np.testing.assert_allclose(hb.landmarks_px, ha.landmarks_px, atol=2.0)
+                np.testing.assert_allclose(hb.landmarks_norm[:, :2], ha.landmarks_norm[:, :2], atol=0.01)
+                np.testing.assert_allclose(hb.world_landmarks_m, ha.world_landmarks_m, atol=0.005)
+
+
 def test_video_mode(shared: Path, model: Path) -> None:
     img = load_rgb(_photos(shared, "rock")[0])
     with HandDetector(model, mode="video") as det:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import pickle
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -11,7 +13,8 @@ import pytest
 
 from eadex.cli import main
 from eadex.demo.arctic import read_raw
-from eadex.demo.detect import HandDetector, load_rgb
+from eadex.demo.constants import mano_to_mediapipe
+from eadex.demo.detect import HandDetection, HandDetector, load_rgb
 from eadex.demo.fit import HandFitter, OnlineFitter
 from eadex.demo.frames import Frame, Intrinsics, write_folder
 from eadex.demo.session import draw_overlay, lid_open, record_session
@@ -24,7 +27,7 @@ def photo_frames(shared: Path, n: int, z: float = 0.5) -> list[Frame]:
     """A real photo repeated n times with a synthetic depth plane (z m) full of holes."""
     rgb = load_rgb(shared / PHOTO)
     h, w = rgb.shape[:2]
-    k = Intrinsics(fx=500.0, fy=500.0, cx=w / 2, cy=h / 2, width=w, height=h)
+    k = Intrinsics(fx=500.0, fy=500.0, cx=(w - 1) / 2, cy=(h - 1) / 2, width=w, height=h)  # flip-symmetric
     rng = np.random.default_rng(0)
     out = []
     for i in range(n):
@@ -79,6 +82,129 @@ def test_record_session_end_to_end(tmp_path: Path, shared: Path, model: Path) ->
     assert not np.shares_memory(overlays[5], frames[5].color)
 
 
+class _ExactDetector:
+    """Perfect detections of known camera-frame keypoints (side -> (T, 21, 3), MANO order) at ``fps``."""
+
+    def __init__(self, cam: Any, kp_cam: dict[str, np.ndarray], fps: float = 30.0) -> None:
+        self.cam, self.kp_cam, self.fps = cam, kp_cam, fps
+
+    def detect(self, rgb: np.ndarray, ts: float) -> list[HandDetection]:
+        t, out = int(round(ts * self.fps)), []
+        for side, kp in self.kp_cam.items():
+            mp = mano_to_mediapipe(kp[t])
+            px = self.cam.project(mp)
+            norm = np.c_[px / [self.cam.width, self.cam.height], np.zeros(21)]
+            out.append(HandDetection(side, 1.0, px, norm, mp - mp.mean(0)))  # type: ignore[arg-type]
+        return out
+
+
+def test_take_with_a_tilted_camera_pose_is_recorded_in_the_z_up_world(tmp_path: Path) -> None:
+    """A D435 35 deg above the table looking down at the hands (camera y, image down, is not world -z):
+    with perfect detections and exact wrist depth the take's hands, keypoints and camera are the true
+    z-up world ones, not the camera frame (capture_frame.py of the review: world up was [0, -0.82,
+    -0.57] in the take and hand-object contacts dropped from 144 to 27 frames)."""
+    import torch
+
+    from eadex.demo.session import CameraPose, ObjectTrajectory
+    from eadex.demo.virtual_camera import VirtualCamera
+
+    n, sk = 6, SkeletonHand()
+    t = np.arange(n)[:, None]
+    poses = {
+        "right": ([0.4, -0.3, 2.6], np.array([0.02, -0.10, 0.14]) + t * [0.01, 0.0, 0.005]),
+        "left": ([-0.3, 0.2, -0.6], np.array([0.0, 0.12, 0.10]) + t * [0.0, -0.004, 0.0]),
+    }
+    truth = {}
+    for side, (rot, trans) in poses.items():
+        pose = torch.zeros(n, 45, dtype=torch.float64)
+        pose[:, 2::3] = 0.3  # fingers flexed
+        rv = torch.tensor([rot] * n, dtype=torch.float64)
+        left = torch.full((n,), side == "left")
+        truth[side] = sk.keypoints(rv, pose, torch.as_tensor(trans), left).numpy()
+    cam = VirtualCamera.d435((-0.45, 0.05, 0.42), (0.0, 0.0, 0.12))
+    assert abs(cam.rotation[:, 1] @ [0, 0, -1]) < 0.9  # tilted: image down is not world down
+    kp_cam = {s: cam.to_camera(truth[s]) for s in truth}
+    frames = []
+    for i in range(n):
+        depth = np.zeros((cam.height, cam.width), np.float32)
+        for kp in kp_cam.values():
+            u, v = np.rint(cam.project(kp[i, 0])).astype(int)
+            depth[v - 6 : v + 7, u - 6 : u + 7] = kp[i, 0, 2]
+        frames.append(Frame(np.zeros((cam.height, cam.width, 3), np.uint8), depth, cam.intrinsics(), i / 30.0))
+    traj = ObjectTrajectory("lid_open", 30.0, np.linspace(0, 0.5, n), np.zeros((n, 3)), np.zeros((n, 3)))
+    pose = CameraPose(cam.position, cam.quat)
+    res = record_session(
+        frames,
+        traj,
+        OnlineFitter(HandFitter(sk)),
+        tmp_path,
+        _ExactDetector(cam, kp_cam),
+        name="tilted",
+        lift_method="rays",
+        camera_pose=pose,
+    )
+    seq = read_raw(tmp_path, "tilted")
+    assert seq.meta["world_frame"] == "world (z-up)"
+    assert seq.meta["camera_pose"] == pose.to_dict()
+    for k, side in enumerate(("right", "left")):
+        assert seq.meta[f"visible_{side}"] == [1] * n
+        wrist_mm = 1000 * np.linalg.norm(res.joints[:, k, 0] - truth[side][:, 0], axis=-1)
+        assert wrist_mm.max() < 3.0, (side, wrist_mm)
+        np.testing.assert_allclose(np.load(res.paths["joints"])[:, k], res.joints[:, k])
+        track = getattr(seq, side)  # the skeleton hand's wrist is its translation
+        assert np.linalg.norm(track.trans - truth[side][:, 0], axis=-1).max() < 0.003
+    # the stored camera is the given one (world -> camera extrinsics), object track as given (world)
+    assert seq.camera is not None
+    np.testing.assert_allclose(seq.camera.rotation, cam.rotation.T, atol=1e-9)
+    np.testing.assert_allclose(seq.camera.translation, -cam.rotation.T @ cam.position, atol=1e-9)
+    np.testing.assert_allclose(seq.camera.intrinsics, cam.intrinsics().matrix())
+    np.testing.assert_allclose(seq.obj.trans, traj.trans, atol=1e-12)
+
+
+def test_camera_pose_is_validated(tmp_path: Path) -> None:
+    from eadex.demo.session import CameraPose
+
+    with pytest.raises(ValueError, match="quat_wxyz .* not a unit quaternion"):
+        CameraPose.from_values([0.1, 0.2, 0.3, 2.0, 0, 0, 0])
+    with pytest.raises(ValueError, match="expected 7 numbers"):
+        CameraPose.from_values([0.1, 0.2, 0.3])
+    f = tmp_path / "cam.json"
+    f.write_text('{"position_m": [0, 0, "a"], "quat_wxyz": [1, 0, 0, 0]}')
+    with pytest.raises(ValueError, match=r"cam\.json: position_m must be 3"):
+        CameraPose.from_json(f)
+    f.write_text('{"position_m": [0, 0, 1]}')
+    with pytest.raises(ValueError, match="missing field 'quat_wxyz'"):
+        CameraPose.from_json(f)
+    f.write_text('{"position_m": [0, 0, 1], "quat_wxyz": [0, 0.7071, 0.7071, 0]}')
+    assert np.allclose(CameraPose.from_json(f).quat, [0, 2**-0.5, 2**-0.5, 0])
+
+
+def test_mirrored_take_matches_the_plain_take(tmp_path: Path, shared: Path, model: Path) -> None:
+    """The same take recorded from mirrored frames (colour and depth flipped) with a mirrored detector
+    puts the right hand where the plain take does: detections and depth in the un-mirrored image.
+    The hand is on the image's left (wrist x about -0.12 m), on depth 0.5 m; the other half is 0.8 m."""
+    plain = photo_frames(shared, 6)
+    for f in plain:
+        f.depth[:, f.depth.shape[1] // 2 :] += 0.3
+    flipped = [replace(f, color=f.color[:, ::-1].copy(), depth=f.depth[:, ::-1].copy()) for f in plain]
+    takes = {}
+    for name, frames, mirrored in (("plain", plain, False), ("mirrored", flipped, True)):
+        with HandDetector(model, mode="video", mirrored=mirrored) as det:
+            takes[name] = record_session(
+                frames,
+                lid_open(0.2),
+                OnlineFitter(HandFitter(SkeletonHand())),
+                tmp_path,
+                det,
+                name=name,
+                lift_method="rays",
+            ).sequence
+    a, b = takes["plain"], takes["mirrored"]
+    assert a.meta["visible_right"] == b.meta["visible_right"] == [1] * 6 and sum(b.meta["visible_left"]) == 0
+    assert a.right.trans[:, 0].mean() < -0.08 and np.all(np.abs(a.right.trans[:, 2] - 0.5) < 0.01)
+    assert np.abs(b.right.trans - a.right.trans).max() < 0.01
+
+
 def test_draw_overlay_progress() -> None:
     img = np.zeros((200, 300, 3), np.uint8)
     half = draw_overlay(img, np.pi / 4, 0.5)
@@ -106,12 +232,16 @@ def test_cli_capture_smooth_fit_view(tmp_path: Path, shared: Path, model: Path) 
                 "t1",
                 "--overlay-video",
                 str(tmp_path / "ov.mp4"),
+                "--camera-pose",
+                *("0.0", "-0.5", "0.4", "0.46181", "-0.886979", "0", "0"),  # at -y, 0.4 m up, looking at the origin
             ]
         )
         == 0
     )
     seq = read_raw(out, "t1")
     assert seq.num_frames == 8 and sum(seq.meta["visible_right"]) == 8
+    assert seq.meta["world_frame"] == "world (z-up)" and seq.camera is not None
+    np.testing.assert_allclose(-seq.camera.rotation.T @ seq.camera.translation, [0.0, -0.5, 0.4], atol=1e-9)
     cap = cv2.VideoCapture(str(tmp_path / "ov.mp4"))
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 8
     assert main(["smooth", str(out), "t1", "--sigma", "1.5"]) == 0
@@ -135,7 +265,8 @@ def test_cli_capture_smooth_fit_view(tmp_path: Path, shared: Path, model: Path) 
         assert img is not None and img.std() > 5
     assert int(cv2.VideoCapture(str(tmp_path / "k.mp4")).get(cv2.CAP_PROP_FRAME_COUNT)) == 5
     # unknown source: a clear error, no traceback
-    assert main(["capture", "--source", "webcam", "--out", str(out), "--model", str(model)]) == 1
+    pose = ["--camera-pose", "0", "0", "1", "1", "0", "0", "0"]
+    assert main(["capture", "--source", "webcam", "--out", str(out), "--model", str(model), *pose]) == 1
 
 
 def test_record_session_empty_source(tmp_path: Path) -> None:

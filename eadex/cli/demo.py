@@ -31,8 +31,15 @@ def _capture(args: argparse.Namespace) -> int:
     from eadex.demo.detect import HandDetector
     from eadex.demo.fit import HandFitter, OnlineFitter
     from eadex.demo.frames import open_source
-    from eadex.demo.session import TRAJECTORIES, record_session
+    from eadex.demo.session import TRAJECTORIES, CameraPose, record_session
 
+    pose = CameraPose.from_json(args.camera_pose_file) if args.camera_pose_file else None
+    pose = CameraPose.from_values(args.camera_pose) if args.camera_pose is not None else pose
+    if pose is None:
+        raise ValueError(
+            "the camera's world <- camera pose is required: --camera-pose X Y Z QW QX QY QZ "
+            "or --camera-pose-file FILE.json (z-up world, m, wxyz)"
+        )
     if args.trajectory not in TRAJECTORIES:
         raise ValueError(f"unknown trajectory {args.trajectory!r}; known: {sorted(TRAJECTORIES)}")
     traj = TRAJECTORIES[args.trajectory](args.duration, fps=args.fps)
@@ -65,6 +72,7 @@ def _capture(args: argparse.Namespace) -> int:
                 name=args.name,
                 on_frame=on_frame,
                 meta={"source": args.source},
+                camera_pose=pose,
             )
     except RuntimeError as e:  # e.g. no RealSense camera connected
         print(f"eadex capture: error: {e}", file=sys.stderr)
@@ -300,12 +308,30 @@ def register(sub: Any) -> None:
     p.add_argument("--source", required=True, help="realsense | bag:PATH (.bag/.db3) | folder:PATH")
     p.add_argument("--out", required=True, help="output folder (ARCTIC raw layout)")
     p.add_argument("--name", default="take_01", help="sequence name")
-    p.add_argument("--trajectory", default="lid_open", help="object trajectory to follow (lid_open, lid_close)")
+    p.add_argument(
+        "--trajectory",
+        default="lid_open",
+        help="object trajectory to follow (lid_open, lid_close), object base upright at the world origin",
+    )
     p.add_argument("--duration", type=float, default=6.0, help="take length, s")
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--model", default=None, help="hand_landmarker.task (else EADEX_HAND_MODEL / cache / download)")
     p.add_argument("--offline", action="store_true", help=_OFFLINE_HELP)
     p.add_argument("--hand-model", default="skeleton", help="skeleton | mano:FOLDER")
+    pose = p.add_mutually_exclusive_group()  # one is required (checked in _capture: a clear error)
+    pose.add_argument(
+        "--camera-pose",
+        nargs=7,
+        type=float,
+        metavar=("X", "Y", "Z", "QW", "QX", "QY", "QZ"),
+        help="required (or --camera-pose-file): the camera's pose in the z-up world (world <- camera, OpenCV "
+        "axes; the object stands at the origin): position m, quaternion wxyz",
+    )
+    pose.add_argument(
+        "--camera-pose-file",
+        metavar="JSON",
+        help='the camera pose as JSON {"position_m": [x, y, z], "quat_wxyz": [w, x, y, z]}',
+    )
     p.add_argument("--mirrored", action="store_true", help="input frames are mirrored (selfie view)")
     p.add_argument("--overlay-video", default=None, help="also write the guidance overlay as MP4")
     p.add_argument("--show", action="store_true", help="show the overlay in a window")

@@ -82,7 +82,7 @@ def register(sub: Any) -> None:
 def _human(args: argparse.Namespace) -> tuple[Any, str | None]:
     """The HumanDemo of ``args.sequence`` and the built-in object it is on (None for ARCTIC objects)."""
     from eadex import objects
-    from eadex.demo.arctic import object_from_name, read_processed, read_raw
+    from eadex.demo.arctic import object_from_name, raw_paths, read_processed, read_raw
     from eadex.demo.retarget import human_from_processed, human_from_sequence
 
     path = Path(args.sequence)
@@ -96,7 +96,8 @@ def _human(args: argparse.Namespace) -> tuple[Any, str | None]:
             f"{path}: cannot infer the object of sequence {name!r} (no 'object' in its misc.json, and its name "
             f"is not {{object}}_{{action}}_{{nn}} with a known object {list(objects.names())}); pass --object"
         )
-    return human_from_sequence(seq, objects.get(str(obj))), str(obj)
+    where = f"{raw_paths(path.parent, name)['misc']} (sequence {name!r})"
+    return human_from_sequence(seq, objects.get(str(obj)), where=where), str(obj)
 
 
 def _retarget(args: argparse.Namespace) -> int:

@@ -6,8 +6,12 @@ but the Tasks Hand Landmarker shipped here (mediapipe 1.2.3; the change came wit
 see google-ai-edge/mediapipe-samples#450) labels the hand as seen in the image as given. Measured
 on the real photos (tests/test_demo_detect.py): on palm-facing "four" photos the label matches the
 thumb side (right hand, palm to the camera, fingers up ⇒ thumb on the image's right), and it
-matches the 3D chirality of the world landmarks; flipping the image swaps it. So the raw label is
-kept for non-mirrored input and swapped when ``mirrored=True`` (selfie-style, flipped input).
+matches the 3D chirality of the world landmarks; flipping the image swaps it. Mirrored
+(selfie-style, horizontally flipped) input, ``mirrored=True``, is un-mirrored before detection
+(:meth:`HandDetector.unmirror`, the one place the flip is made) and the raw label kept, so label,
+pixel landmarks, 3D world landmarks (chirality) all describe the un-mirrored (true) image; an RGB-D
+pipeline reads the depth of the same un-mirrored image (``unmirror`` on the depth frame, as
+:func:`eadex.demo.session.record_session` does).
 
 Model resolution (:func:`resolve_model`): argument → env ``EADEX_HAND_MODEL`` → cache
 ``cache_dir()/models/hand_landmarker.task`` (its SHA-256 must be :data:`MODEL_SHA256`) → download
@@ -140,6 +144,8 @@ class HandDetector:
     """MediaPipe Hand Landmarker wrapper: ``mode='image'`` for stills, ``'video'`` for streams.
 
     ``model`` is resolved by :func:`resolve_model`; ``download=False`` never fetches it.
+    ``mirrored=True``: input images are mirrored; detections are those of the un-mirrored image
+    (see the module docstring).
     """
 
     def __init__(
@@ -170,13 +176,20 @@ class HandDetector:
         self._lm = HandLandmarker.create_from_options(opts)
         self._last_ms = -1
 
+    def unmirror(self, image: np.ndarray) -> np.ndarray:
+        """``image`` (H, W, ...) flipped back horizontally if the input is mirrored, else as given."""
+        return np.ascontiguousarray(image[:, ::-1]) if self.mirrored else image
+
     def detect(self, rgb: np.ndarray, timestamp_s: float | None = None) -> list[HandDetection]:
-        """Detect up to ``num_hands`` hands in an RGB uint8 (H, W, 3) image (video mode needs a timestamp)."""
+        """Detect up to ``num_hands`` hands in an RGB uint8 (H, W, 3) image (video mode needs a timestamp).
+
+        With ``mirrored=True`` the image is un-mirrored first: every output is in the un-mirrored image.
+        """
         import mediapipe as mp
 
         if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"expected an RGB uint8 (H, W, 3) image, got {rgb.dtype} {rgb.shape}")
-        image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
+        image = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(self.unmirror(rgb)))
         if self.mode == "image":
             res = self._lm.detect(image)
         else:
@@ -190,9 +203,7 @@ class HandDetector:
         for lms, wlms, cats in zip(res.hand_landmarks, res.hand_world_landmarks, res.handedness, strict=True):
             norm = np.array([[p.x, p.y, p.z] for p in lms], np.float64)
             world = np.array([[p.x, p.y, p.z] for p in wlms], np.float64)
-            label = cats[0].category_name.lower()
-            if self.mirrored:  # selfie input: the person's hand is the mirror of what the image shows
-                label = "left" if label == "right" else "right"
+            label = cats[0].category_name.lower()  # of the un-mirrored image: the anatomical hand
             out.append(
                 HandDetection(
                     handedness=label,

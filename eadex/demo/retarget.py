@@ -30,8 +30,10 @@ a smooth wrist translation that puts the robot fingertips on the human ones (:fu
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import torch
@@ -62,6 +64,21 @@ TIPS_MANO: tuple[int, ...] = (16, 17, 18, 19, 20)
 #: ARCTIC's hinge: the top part turns about -z of the object frame, through its origin.
 ARCTIC_HINGE_AXIS: tuple[float, float, float] = (0.0, 0.0, -1.0)
 ARCTIC_FPS = 30.0
+#: ``meta["world_frame"]`` of a sequence in the project's world (z-up, gravity along -z), the only
+#: frame retargeting accepts; a sequence without the key (ARCTIC, scripted, ``eadex fit``) is taken as it.
+WORLD_FRAME_Z_UP = "world (z-up)"
+
+
+def check_world_frame(meta: Mapping[str, Any], where: str) -> None:
+    """Raise ``ValueError`` naming ``where`` if ``meta["world_frame"]`` is present and not :data:`WORLD_FRAME_Z_UP`
+    (e.g. an older camera-frame take: x right, y down, z forward, which read as z-up is tilted and upside down)."""
+    frame = meta.get("world_frame", WORLD_FRAME_Z_UP)
+    if frame != WORLD_FRAME_Z_UP:
+        raise ValueError(
+            f"{where}: meta.world_frame is {frame!r}, not {WORLD_FRAME_Z_UP!r}; retargeting needs the z-up "
+            "world (gravity along -z). Re-record the take with the camera pose (`eadex capture --camera-pose "
+            "X Y Z QW QX QY QZ` or `--camera-pose-file`, record_session(camera_pose=...))"
+        )
 
 
 @dataclass(frozen=True)
@@ -361,11 +378,15 @@ def human_from_sequence(
     sigma: float = 2.0,
     threshold: float = 0.01,
     skeleton: SkeletonHand | None = None,
+    where: str | None = None,
 ) -> HumanDemo:
     """A raw-layout sequence on EaDex asset ``obj``: smoothing, skeleton keypoints, contacts vs the
     part meshes. The keypoints come from the skeleton the parameters were fitted with, as the
-    sequence records it (:func:`eadex.demo.skeleton.skeletons_of`), or from ``skeleton``."""
-    where = f"sequence {seq.name!r}"
+    sequence records it (:func:`eadex.demo.skeleton.skeletons_of`), or from ``skeleton``. A sequence
+    whose ``meta.world_frame`` is not the z-up world is refused (:func:`check_world_frame`; ``where``
+    names it in the error, e.g. its misc.json)."""
+    where = where or f"sequence {seq.name!r}"
+    check_world_frame(dict(seq.meta), where)
     skels = {"left": skeleton, "right": skeleton} if skeleton else skeletons_of(dict(seq.meta), where)
     if sigma > 0:
         seq = smooth_sequence(seq, sigma)

@@ -3,7 +3,17 @@
 A take runs one frame per trajectory step: detect both hands, lift them to 3D, fit the hand
 model online, draw the target (angle gauge, progress bar) and the detected keypoints onto the
 frame, and finally save the take as an ARCTIC raw sequence with the object trajectory.
-The camera frame (x right, y down, z forward) is the sequence's world frame; the camera is static.
+
+Frames: the camera is static at a :class:`CameraPose` (world ← camera, z-up world, e.g. from an
+extrinsic calibration); the lifted hands (camera frame: x right, y down, z forward) are mapped
+into the z-up world with it (:func:`eadex.demo.virtual_capture.camera_take_to_world`), the true
+extrinsics are stored as the sequence's camera and the object trajectory is given in that world
+(where the object stands: by default its base at the world origin, e.g. on the table top at z = 0).
+``meta.world_frame`` is then ``"world (z-up)"``. Without a pose the take stays in the camera frame
+(``meta.world_frame = "camera (x right, y down, z forward)"``, identity extrinsics) — an
+intermediate the virtual capture maps itself and retargeting refuses.
+A mirrored detector (``HandDetector(mirrored=True)``) detects on the un-mirrored image; the depth
+and the overlay use the same un-mirrored image (``detector.unmirror``).
 Frames where a hand was not seen are filled by linear interpolation of its parameters
 (held at the ends); ``misc.json`` records per-frame visibility (``visible_right/left``).
 Besides the ARCTIC files, ``{name}.joints.npy`` holds the fitted keypoints (T, 2, 21, 3) m,
@@ -13,9 +23,10 @@ Besides the ARCTIC files, ``{name}.joints.npy`` holds the fitted keypoints (T, 2
 from __future__ import annotations
 
 import io
+import json
 import math
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,17 +37,92 @@ from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack, StaticCame
 from eadex.demo.constants import MEDIAPIPE_BONES, mediapipe_to_mano
 from eadex.demo.detect import HandDetection
 from eadex.demo.fit import OnlineFitter
-from eadex.demo.frames import Frame
+from eadex.demo.frames import Frame, Intrinsics
 from eadex.demo.lift import lift_hand
+from eadex.demo.retarget import WORLD_FRAME_Z_UP
 from eadex.demo.skeleton import model_meta
+from eadex.demo.virtual_camera import VirtualCamera
 from eadex.io import atomic_write_bytes
 
 SIDES = ("right", "left")
+CAMERA_WORLD_FRAME = "camera (x right, y down, z forward)"
+
+
+def _finite_vector(x: Any, n: int, field: str, where: str) -> np.ndarray:
+    try:
+        v = np.asarray(x, np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: {field} must be {n} numbers, got {x!r}") from None
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{where}: {field} must be {n} finite numbers, got {np.asarray(x).tolist()!r}")
+    return v
+
+
+def _checked_pose(position: Any, quat: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
+    pos = _finite_vector(position, 3, "position_m", where)
+    q = _finite_vector(quat, 4, "quat_wxyz", where)
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > 0.01:
+        raise ValueError(
+            f"{where}: quat_wxyz {q.tolist()} is not a unit quaternion (norm {norm:.4g}); give w x y z of the "
+            "world <- camera rotation"
+        )
+    return pos, q / norm
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Pose of the static capture camera: ``position`` (3,) m in the z-up world and ``quat`` (4,) wxyz,
+    world ← camera (OpenCV camera axes: x right, y down, z forward), as :class:`VirtualCamera` takes it.
+
+    Validated on construction (finite; a unit quaternion within 1 %, then normalised)."""
+
+    position: np.ndarray
+    quat: np.ndarray
+
+    def __post_init__(self) -> None:
+        pos, q = _checked_pose(self.position, self.quat, "camera pose")
+        object.__setattr__(self, "position", pos)
+        object.__setattr__(self, "quat", q)
+
+    @staticmethod
+    def from_values(values: Sequence[float], where: str = "--camera-pose") -> CameraPose:
+        """From 7 numbers ``x y z qw qx qy qz`` (m, wxyz)."""
+        if len(values) != 7:
+            raise ValueError(f"{where}: expected 7 numbers x y z qw qx qy qz, got {len(values)}")
+        return CameraPose(*_checked_pose(values[:3], values[3:], where))
+
+    @staticmethod
+    def from_json(path: str | Path) -> CameraPose:
+        """From a JSON object with ``position_m`` (3) and ``quat_wxyz`` (4), the keys of
+        :meth:`VirtualCamera.to_dict` and of a take's ``meta.camera_pose``."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"camera pose file not found: {path}")
+        try:
+            d = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not valid JSON ({e})") from None
+        if not isinstance(d, dict):
+            raise ValueError(f"{path}: expected a JSON object with position_m and quat_wxyz")
+        for key in ("position_m", "quat_wxyz"):
+            if key not in d:
+                raise ValueError(f"{path}: missing field {key!r} (need position_m [x, y, z] m, quat_wxyz [w, x, y, z])")
+        return CameraPose(*_checked_pose(d["position_m"], d["quat_wxyz"], str(path)))
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """JSON-ready ``{"position_m", "quat_wxyz"}``."""
+        return {"position_m": self.position.tolist(), "quat_wxyz": self.quat.tolist()}
+
+    def camera(self, k: Intrinsics) -> VirtualCamera:
+        """The camera with intrinsics ``k`` at this pose."""
+        return VirtualCamera(k.width, k.height, k.fx, k.fy, k.cx, k.cy, self.position, self.quat)
 
 
 @dataclass(frozen=True)
 class ObjectTrajectory:
-    """Target object motion: articulation (T,) rad, base axis-angle (T, 3), base translation (T, 3) m."""
+    """Target object motion: articulation (T,) rad, base axis-angle (T, 3), base translation (T, 3) m,
+    in the sequence's world (the z-up world of the take's :class:`CameraPose`)."""
 
     name: str
     fps: float
@@ -60,9 +146,10 @@ def lid_open(
     start_deg: float = 0.0,
     end_deg: float = 90.0,
     hold_s: float = 1.0,
-    base_trans: tuple[float, float, float] = (0.0, 0.1, 0.55),
+    base_trans: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> ObjectTrajectory:
-    """Lid from ``start_deg`` to ``end_deg`` with a cosine ease after ``hold_s`` of rest; base fixed."""
+    """Lid from ``start_deg`` to ``end_deg`` with a cosine ease after ``hold_s`` of rest; base fixed
+    upright at ``base_trans`` (m, z-up world: by default the world origin, where the object stands)."""
     if duration_s <= 0 or fps <= 0:
         raise ValueError(f"duration_s and fps must be > 0, got {duration_s}, {fps}")
     n = max(int(round(duration_s * fps)), 2)
@@ -178,11 +265,15 @@ def record_session(
     on_frame: Callable[[np.ndarray], None] | None = None,
     lift_method: str = "surface",
     meta: dict[str, Any] | None = None,
+    camera_pose: CameraPose | None = None,
 ) -> TakeResult:
     """Run one take over ``frames`` (one per trajectory step), fit both hands and save it in ARCTIC format.
 
-    ``detector`` is a :class:`~eadex.demo.detect.HandDetector` (``detect(rgb, timestamp_s)``);
-    ``on_frame`` receives every overlay image (e.g. to show or encode it).
+    ``detector`` is a :class:`~eadex.demo.detect.HandDetector` (``detect(rgb, timestamp_s)``; its
+    ``unmirror``, if any, is applied to depth and overlay too); ``on_frame`` receives every overlay
+    image (e.g. to show or encode it). ``camera_pose``: the camera's world ← camera pose; the hands,
+    the keypoints and the stored camera are then in the z-up world, as is ``trajectory``. Without
+    it the take stays in the camera frame (see the module docstring).
     """
     n = trajectory.num_frames
     params = {s: np.zeros((n, 51)) for s in SIDES}
@@ -190,20 +281,22 @@ def record_session(
     seen = {s: np.zeros(n, bool) for s in SIDES}
     joints = np.zeros((n, 2, 21, 3))
     fitter.reset()
-    used, camera = 0, None
+    used, intrinsics = 0, None
+    unmirror = getattr(detector, "unmirror", lambda a: a)
     for t, frame in enumerate(frames):
         if t >= n:
             break
         used = t + 1
-        camera = camera or StaticCamera(intrinsics=frame.intrinsics.matrix())
+        intrinsics = intrinsics or frame.intrinsics
         hands = detector.detect(frame.color, frame.timestamp)
+        depth = unmirror(frame.depth)  # the image the detections are in
         best: dict[str, HandDetection] = {}
         for hd in hands:
             if hd.handedness not in best or hd.score > best[hd.handedness].score:
                 best[hd.handedness] = hd
         targets: dict[str, np.ndarray | None] = {}
         for side, hd in best.items():
-            lifted = lift_hand(hd.landmarks_px, hd.world_landmarks_m, frame.depth, frame.intrinsics, method=lift_method)  # type: ignore[arg-type]
+            lifted = lift_hand(hd.landmarks_px, hd.world_landmarks_m, depth, frame.intrinsics, method=lift_method)  # type: ignore[arg-type]
             if lifted is not None:
                 targets[side] = mediapipe_to_mano(lifted.keypoints)
         for side, res in fitter.step(targets).items():
@@ -217,10 +310,14 @@ def record_session(
         if on_frame is not None:
             on_frame(
                 draw_overlay(
-                    frame.color, float(trajectory.arti[t]), (t + 1) / n, best.values(), f"{trajectory.name} {t + 1}/{n}"
+                    unmirror(frame.color),
+                    float(trajectory.arti[t]),
+                    (t + 1) / n,
+                    best.values(),
+                    f"{trajectory.name} {t + 1}/{n}",
                 )
             )
-    if used == 0:
+    if used == 0 or intrinsics is None:
         raise ValueError("record_session: the frame source produced no frames")
     tracks = {}
     for k, side in enumerate(SIDES):
@@ -241,17 +338,32 @@ def record_session(
     info = {
         "trajectory": trajectory.name,
         **model_meta(fitter.fitter.model),  # the model the parameters were fitted with (skeleton rest too)
-        "world_frame": "camera (x right, y down, z forward)",
+        "world_frame": CAMERA_WORLD_FRAME,
         "lift": lift_method,
         "visible_right": seen["right"][:used].astype(int).tolist(),
         "visible_left": seen["left"][:used].astype(int).tolist(),
         **(meta or {}),
     }
     seq = ArcticSequence(
-        name=name, right=tracks["right"], left=tracks["left"], obj=obj, fps=trajectory.fps, camera=camera, meta=info
+        name=name,
+        right=tracks["right"],
+        left=tracks["left"],
+        obj=obj,
+        fps=trajectory.fps,
+        camera=StaticCamera(intrinsics=intrinsics.matrix()),
+        meta=info,
     )
+    kp = joints[:used]
+    if camera_pose is not None:
+        from eadex.demo.virtual_capture import camera_take_to_world  # imports this module
+
+        cam = camera_pose.camera(intrinsics)
+        seq = camera_take_to_world(seq, cam, fitter.fitter.model)
+        info = {**info, "world_frame": WORLD_FRAME_Z_UP, "camera_pose": camera_pose.to_dict()}
+        seq = replace(seq, camera=cam.static_camera(), meta=info)
+        kp = cam.to_world(kp)
     paths = write_raw(seq, out_dir)
     buf = io.BytesIO()
-    np.save(buf, joints[:used])
+    np.save(buf, kp)
     paths["joints"] = atomic_write_bytes(Path(out_dir) / f"{name}.joints.npy", buf.getvalue())
-    return TakeResult(sequence=seq, joints=joints[:used], paths=paths)
+    return TakeResult(sequence=seq, joints=kp, paths=paths)
