@@ -157,3 +157,25 @@ def test_raw_sequences_are_evaluated_with_the_skeleton_they_were_fitted_with(tmp
     np.testing.assert_allclose(human.keypoints["right"], want, atol=1e-12)
     with pytest.raises(ValueError, match="fitted with hand model None, which a skeleton cannot evaluate"):
         human_from_sequence(replace(seq, meta={"object": "box"}), objects.get("box"), sigma=0.0)
+
+
+def test_the_wrist_puts_the_knuckle_frame_on_its_target_even_where_its_rotation_lags() -> None:
+    """The built-in box capture's right wrist passes near the wrist chain's singularity, where the
+    speed-capped angles lag the wanted rotation: the wrist translation is solved for the rotation the
+    joints reach, so the robot knuckle frame sits on its target (g + S(m_h − g)) in every frame."""
+    from eadex import objects
+    from eadex.demo import retarget as R
+    from eadex.demo.arctic import read_raw
+    from eadex.demo.builtin import DATA_DIR
+
+    human = R.human_from_sequence(read_raw(DATA_DIR, "builtin_box"), objects.get("box"))
+    keypoints = human.keypoints["right"] + R.platform_offset(human)
+    model = R.hand_model("inspire", "right")
+    wrist, _ = R.wrist_and_targets(model, keypoints, human.fps)
+    r_h, m_h = R.palm_frame(keypoints, "right")
+    m_t = m_h + (1.0 - model.scale) * np.einsum("tij,j->ti", r_h, np.asarray(model.alignment.anchor))
+    knuckle = wrist[:, :3] + np.einsum("tij,j->ti", rpy_to_mat(wrist[:, 3:]), model.frame_o)
+    wanted = r_h @ rpy_to_mat(np.asarray(model.alignment.rpy)) @ model.frame_r.T
+    lag = np.degrees(np.arccos(np.clip((np.einsum("tji,tji->t", rpy_to_mat(wrist[:, 3:]), wanted) - 1) / 2, -1, 1)))
+    assert lag.max() > 5.0  # the case this is about: the reached rotation is not the wanted one
+    np.testing.assert_allclose(knuckle, m_t, atol=1e-9)

@@ -234,8 +234,10 @@ def wrist_and_targets(model: HandModel, human: np.ndarray, fps: float = 30.0) ->
     s = model.scale
     anchor = np.einsum("tij,j->ti", r_h, np.asarray(model.alignment.anchor))
     m_t = m_h + (1.0 - s) * anchor
-    p_w = m_t - np.einsum("tij,j->ti", r_w, model.frame_o)
     rpy = continuous_rpy(r_w, fps=fps)
+    # the knuckle frame on m_t for the rotation the wrist joints reach (near the chain's singularity
+    # the speed-capped angles lag r_w on purpose: wrist_ik.track_rpy)
+    p_w = m_t - np.einsum("tij,j->ti", rpy_to_mat(rpy), model.frame_o)
     # anisotropic scale in the human knuckle frame: s distal / volar, palm-width ratio laterally
     spread_h = float(np.median(np.linalg.norm(human[:, KNUCKLES[0]] - human[:, KNUCKLES[2]], axis=-1)))
     s_lat = model.spread / max(spread_h, 1e-6) if model.alignment.lateral_from_spread else s
