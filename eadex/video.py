@@ -13,8 +13,10 @@ TensorBoard does not play MP4 at all; its "video" is an animated GIF shown in th
 ``SummaryWriter.add_video`` takes (which needs ``moviepy``); :func:`add_tensorboard_video` writes
 the same GIF summary with Pillow, without ``moviepy``.
 
-    from eadex.video import write_mp4, probe
+    from eadex.video import Mp4Writer, write_mp4, probe
     write_mp4(frames, "clip.mp4", fps=30)          # frames: (T, H, W, 3) uint8 or a list of (H, W, 3)
+    with Mp4Writer("long.mp4", fps=30) as w:       # a stream: one frame at a time, same file format
+        for rgb in stream: w.write(rgb)
     probe("clip.mp4").codec                        # 'h264'
 """
 
@@ -149,61 +151,109 @@ def write_mp4(frames: Frames, path: str | os.PathLike[str], fps: float = 30.0, c
     Odd widths / heights are padded by one edge-replicated column / row. ``crf`` sets the quality
     (libx264; lower is better). Raises ValueError/TypeError for malformed frames or fps,
     :class:`FFmpegNotFoundError` without ffmpeg, :class:`VideoError` when ffmpeg fails."""
-    arr = even_frames(as_frames(frames))
-    fps = float(fps)
-    if not np.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps must be a positive number, got {fps}")
-    import imageio_ffmpeg
+    arr = as_frames(frames)
+    with Mp4Writer(path, fps, crf) as writer:
+        for f in arr:
+            writer.write(f)
+    return Path(path)
 
-    exe = ffmpeg_exe()
-    codec = h264_encoder(exe)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mp4", dir=path.parent)
-    os.close(fd)
-    out_params = ["-movflags", "+faststart"]
-    if codec == "libx264":
-        out_params += ["-crf", str(int(crf)), "-preset", "medium", "-profile:v", "high"]
-    else:
-        out_params += ["-b:v", "4M"]
-    t, h, w, _ = arr.shape
-    try:
+
+class Mp4Writer:
+    """:func:`write_mp4` one frame at a time, for streams too long to hold in memory: frames go to
+    ffmpeg as they come, into a temp file in the target's folder; :meth:`close` verifies it and
+    renames it over ``path``. Used as a context manager, an exception inside the block discards
+    the temp file and leaves ``path`` as it was (so does :meth:`close` with ``keep=False``).
+
+        with Mp4Writer("clip.mp4", fps=30) as w:
+            for rgb in frames:  # (H, W, 3) uint8, all of one size
+                w.write(rgb)
+    """
+
+    def __init__(self, path: str | os.PathLike[str], fps: float = 30.0, crf: int = DEFAULT_CRF) -> None:
+        fps = float(fps)
+        if not np.isfinite(fps) or fps <= 0:
+            raise ValueError(f"fps must be a positive number, got {fps}")
+        self.path, self.fps, self.crf, self.frames = Path(path), fps, int(crf), 0
+        self._exe = ffmpeg_exe()
+        self._codec = h264_encoder(self._exe)
+        self._shape: tuple[int, ...] | None = None
+        self._writer: Any = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".mp4", dir=self.path.parent)
+        os.close(fd)
+
+    def __enter__(self) -> Mp4Writer:
+        return self
+
+    def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
+        self.close(keep=kind is None)
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append one (H, W, 3) uint8 RGB frame (the first fixes the size; odd sizes are padded)."""
+        arr = even_frames(as_frames(np.asarray(frame)[None]))[0]
+        if self._shape is None:
+            self._shape = arr.shape
+            self._writer = self._open(arr.shape[1], arr.shape[0])
+        elif arr.shape != self._shape:
+            raise ValueError(f"frames: frame {self.frames} is {arr.shape}, frame 0 {self._shape}: all one size")
+        try:
+            self._writer.send(arr)
+        except OSError as e:
+            raise VideoError(f"writing {self.path} with ffmpeg ({self._exe}, {self._codec}) failed: {e}") from e
+        self.frames += 1
+
+    def _open(self, w: int, h: int) -> Any:
+        import imageio_ffmpeg
+
+        out_params = ["-movflags", "+faststart"]
+        if self._codec == "libx264":
+            out_params += ["-crf", str(self.crf), "-preset", "medium", "-profile:v", "high"]
+        else:
+            out_params += ["-b:v", "4M"]
         writer = imageio_ffmpeg.write_frames(
-            tmp,
+            self._tmp,
             (w, h),
             pix_fmt_in="rgb24",
             pix_fmt_out="yuv420p",
-            fps=Fraction(fps).limit_denominator(1001),
+            fps=Fraction(self.fps).limit_denominator(1001),
             quality=None,
-            codec=codec,
+            codec=self._codec,
             macro_block_size=1,  # even sizes are enough for yuv420p; never rescale
             ffmpeg_log_level="error",
             output_params=out_params,
         )
+        writer.send(None)
+        return writer
+
+    def close(self, keep: bool = True) -> None:
+        """Finish the file and rename it over ``path`` (``keep``), or discard it; idempotent."""
+        tmp, self._tmp = self._tmp, ""
+        if not tmp:
+            return
         try:
-            writer.send(None)
-            for f in arr:
-                writer.send(f)
+            if self._writer is not None:
+                self._writer.close()
+            if not keep:
+                return
+            if self._shape is None:
+                raise ValueError("frames: no frames to write")
+            if os.path.getsize(tmp) == 0:
+                raise VideoError(f"ffmpeg ({self._exe}, {self._codec}) wrote no data for {self.path}")
+            h, w = self._shape[:2]
+            info = probe(tmp, count=False)
+            if info.codec != "h264" or (info.width, info.height) != (w, h):
+                raise VideoError(f"ffmpeg wrote {info} for {self.path}, expected h264 {w}x{h}")
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, self.path)
+        except OSError as e:
+            raise VideoError(f"writing {self.path} with ffmpeg ({self._exe}, {self._codec}) failed: {e}") from e
         finally:
-            writer.close()
-        size = os.path.getsize(tmp)
-        if size == 0:
-            raise VideoError(f"ffmpeg ({exe}, {codec}) wrote no data for {path} (see its messages above)")
-        info = probe(tmp, count=False)
-        if info.codec != "h264" or (info.width, info.height) != (w, h):
-            raise VideoError(f"ffmpeg wrote {info} for {path}, expected h264 {w}x{h}")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise VideoError(f"writing {path} with ffmpeg ({exe}, {codec}) failed: {e}") from e
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+            if os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 @dataclass(frozen=True)
@@ -320,6 +370,7 @@ __all__ = [
     "DEFAULT_CRF",
     "FFmpegNotFoundError",
     "H264_ENCODERS",
+    "Mp4Writer",
     "VideoError",
     "VideoInfo",
     "add_tensorboard_video",

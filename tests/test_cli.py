@@ -244,3 +244,32 @@ def test_capture_needs_a_valid_camera_pose(tmp_path: Path, capsys: pytest.Captur
     assert main([*base, "--camera-pose-file", str(tmp_path / "cam.json")]) == 1
     assert "cam.json: quat_wxyz must be 4 finite numbers" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_view_that_fails_half_way_keeps_the_old_output(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``eadex view KP.npy --out v.mp4``: H.264 written atomically, so a drawing error at frame 3 of a
+    second view leaves the first file as it was (it used to be truncated in place)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from eadex.video import probe
+
+    kp = tmp_path / "kp.npy"
+    np.save(kp, np.random.default_rng(0).normal(size=(6, 2, 21, 3)) * 0.05)
+    out = tmp_path / "v.mp4"
+    assert main(["view", str(kp), "--out", str(out)]) == 0
+    assert probe(out).codec == "h264" and probe(out).frames == 6
+    before, orig, calls = out.read_bytes(), FigureCanvasAgg.draw, [0]
+
+    def draw(self: FigureCanvasAgg, *a: object, **k: object) -> None:
+        calls[0] += 1
+        if calls[0] == 3:
+            raise OSError("drawing failed at frame 3")
+        orig(self, *a, **k)
+
+    monkeypatch.setattr(FigureCanvasAgg, "draw", draw)
+    with pytest.raises(OSError, match="frame 3"):
+        main(["view", str(kp), "--out", str(out)])
+    assert out.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["kp.npy", "v.mp4"]

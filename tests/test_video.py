@@ -126,6 +126,29 @@ def test_failed_encode_leaves_the_old_file(tmp_path: Path, monkeypatch: pytest.M
     assert _leftovers(tmp_path) == []
 
 
+def test_a_streamed_mp4_equals_the_written_one_and_an_error_keeps_the_old_file(tmp_path: Path) -> None:
+    """Mp4Writer, frame by frame, gives the frames write_mp4 gives; an exception inside its block
+    leaves the file that was there, and no temp file."""
+    from eadex.video import Mp4Writer, read_mp4
+
+    frames = _gradient(6, 15, 16)  # an odd height: padded like write_mp4's
+    whole = write_mp4(frames, tmp_path / "whole.mp4", fps=6)
+    with Mp4Writer(tmp_path / "stream.mp4", fps=6) as w:
+        for f in frames:
+            w.write(f)
+    assert w.frames == 6
+    np.testing.assert_array_equal(read_mp4(tmp_path / "stream.mp4"), read_mp4(whole))
+    before = whole.read_bytes()
+    with pytest.raises(RuntimeError, match="stopped"), Mp4Writer(whole, fps=6) as w:
+        w.write(frames[0])
+        raise RuntimeError("stopped")
+    assert whole.read_bytes() == before
+    with pytest.raises(ValueError, match="all one size"), Mp4Writer(whole, fps=6) as w:
+        w.write(frames[0])
+        w.write(_gradient(1, 8, 8)[0])
+    assert whole.read_bytes() == before and _leftovers(tmp_path) == []
+
+
 def test_missing_ffmpeg_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from eadex.render import write_video
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -32,6 +33,7 @@ def _capture(args: argparse.Namespace) -> int:
     from eadex.demo.fit import HandFitter, OnlineFitter
     from eadex.demo.frames import open_source
     from eadex.demo.session import TRAJECTORIES, CameraPose, record_session
+    from eadex.video import Mp4Writer
 
     pose = CameraPose.from_json(args.camera_pose_file) if args.camera_pose_file else None
     pose = CameraPose.from_values(args.camera_pose) if args.camera_pose is not None else pose
@@ -43,26 +45,21 @@ def _capture(args: argparse.Namespace) -> int:
     if args.trajectory not in TRAJECTORIES:
         raise ValueError(f"unknown trajectory {args.trajectory!r}; known: {sorted(TRAJECTORIES)}")
     traj = TRAJECTORIES[args.trajectory](args.duration, fps=args.fps)
-    writer: list[Any] = []
 
     def on_frame(img: np.ndarray) -> None:
-        bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
-        if args.overlay_video:
-            if not writer:
-                Path(args.overlay_video).parent.mkdir(parents=True, exist_ok=True)
-                writer.append(
-                    cv2.VideoWriter(
-                        args.overlay_video, cv2.VideoWriter.fourcc(*"mp4v"), args.fps, (img.shape[1], img.shape[0])
-                    )
-                )
-            writer[0].write(bgr)
+        if overlay is not None:
+            overlay.write(img)
         if args.show:
-            cv2.imshow("eadex capture", bgr)
+            cv2.imshow("eadex capture", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
             cv2.waitKey(1)
 
     fitter = OnlineFitter(HandFitter(_hand_model(args.hand_model)))
+    overlay = Mp4Writer(args.overlay_video, args.fps) if args.overlay_video else None
     try:
-        with HandDetector(args.model, mode="video", mirrored=args.mirrored, download=not args.offline) as det:
+        with (
+            overlay or contextlib.nullcontext(),
+            HandDetector(args.model, mode="video", mirrored=args.mirrored, download=not args.offline) as det,
+        ):
             res = record_session(
                 open_source(args.source),
                 traj,
@@ -77,8 +74,6 @@ def _capture(args: argparse.Namespace) -> int:
     except RuntimeError as e:  # e.g. no RealSense camera connected
         print(f"eadex capture: error: {e}", file=sys.stderr)
         return 1
-    for w in writer:
-        w.release()
     seq = res.sequence
     vis = {s: float(np.mean(seq.meta[f"visible_{s}"])) for s in ("right", "left")}
     print(
@@ -197,13 +192,10 @@ def _smooth(args: argparse.Namespace) -> int:
 
 def _plot3d_frames(joints: np.ndarray, out: Path, fps: float, frame: int | None) -> int:
     """Render (T, H, 21, 3) MANO-order keypoints with matplotlib to PNG (one frame) or MP4."""
-    import cv2
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from eadex.demo.constants import MANO_PARENTS
 
     lo, hi = joints.reshape(-1, 3).min(0), joints.reshape(-1, 3).max(0)
     centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.05)
@@ -211,43 +203,68 @@ def _plot3d_frames(joints: np.ndarray, out: Path, fps: float, frame: int | None)
         raise ValueError(f"--frame {frame}: the keypoints have frames 0 .. {len(joints) - 1}")
     frames = [frame if frame is not None else 0] if out.suffix == ".png" else range(len(joints))
     fig = plt.figure(figsize=(5, 5), dpi=100)
-    writer = None
-    for t in frames:
-        fig.clf()
-        ax = fig.add_subplot(projection="3d")
-        for h, color in zip(joints[t], ("tab:red", "tab:blue"), strict=False):
-            for j, p in enumerate(MANO_PARENTS):
-                if p >= 0:
-                    ax.plot(*np.stack([h[p], h[j]]).T, color=color)
-            ax.scatter(*h.T, s=6, color="k")
-        ax.set(
-            xlim=(centre[0] - half, centre[0] + half),
-            ylim=(centre[1] - half, centre[1] + half),
-            zlim=(centre[2] - half, centre[2] + half),
-            xlabel="x",
-            ylabel="y",
-            zlabel="z",
-            title=f"frame {t}",
-        )
-        fig.canvas.draw()
-        img = np.asarray(fig.canvas.buffer_rgba())[..., :3]  # type: ignore[attr-defined]
-        if out.suffix == ".png":
-            out.parent.mkdir(parents=True, exist_ok=True)
-            cv2.imwrite(str(out), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        else:
-            if writer is None:
-                out.parent.mkdir(parents=True, exist_ok=True)
-                writer = cv2.VideoWriter(str(out), cv2.VideoWriter.fourcc(*"mp4v"), fps, (img.shape[1], img.shape[0]))
-            writer.write(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    if writer is not None:
-        writer.release()
+    with _ImageOut(out, fps) as sink:
+        for t in frames:
+            _draw_frame(fig, joints[t], t, centre, half)
+            sink.write(np.asarray(fig.canvas.buffer_rgba())[..., :3])  # type: ignore[attr-defined]
     plt.close(fig)
     return len(frames)
 
 
-def _view(args: argparse.Namespace) -> int:
-    import cv2
+def _draw_frame(fig: Any, hands: np.ndarray, t: int, centre: np.ndarray, half: float) -> None:
+    """Frame ``t``'s skeletons (H, 21, 3) drawn into ``fig``, axes ``centre`` ± ``half`` (m)."""
+    from eadex.demo.constants import MANO_PARENTS
 
+    fig.clf()
+    ax = fig.add_subplot(projection="3d")
+    for h, color in zip(hands, ("tab:red", "tab:blue"), strict=False):
+        for j, p in enumerate(MANO_PARENTS):
+            if p >= 0:
+                ax.plot(*np.stack([h[p], h[j]]).T, color=color)
+        ax.scatter(*h.T, s=6, color="k")
+    ax.set(
+        xlim=(centre[0] - half, centre[0] + half),
+        ylim=(centre[1] - half, centre[1] + half),
+        zlim=(centre[2] - half, centre[2] + half),
+        xlabel="x",
+        ylabel="y",
+        zlabel="z",
+        title=f"frame {t}",
+    )
+    fig.canvas.draw()
+
+
+class _ImageOut:
+    """Where ``eadex view`` puts RGB frames: a ``.png`` path gets the first (atomically), an ``.mp4``
+    all of them (H.264, :class:`eadex.video.Mp4Writer`: nothing replaces ``path`` unless it finishes)."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        from eadex.video import Mp4Writer
+
+        self.path, self.done = path, False
+        self.video = Mp4Writer(path, fps) if path.suffix == ".mp4" else None
+
+    def __enter__(self) -> _ImageOut:
+        return self
+
+    def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
+        if self.video is not None:
+            self.video.__exit__(kind, value, tb)
+
+    def write(self, rgb: np.ndarray) -> bool:
+        """Take one frame; False once the output wants no more (a PNG after its frame)."""
+        if self.video is not None:
+            self.video.write(rgb)
+            return True
+        if not self.done:
+            from eadex.render import save_png
+
+            save_png(np.ascontiguousarray(rgb), self.path)
+            self.done = True
+        return False
+
+
+def _view(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix not in (".png", ".mp4"):
         raise ValueError(f"--out must end in .png or .mp4, got {out}")
@@ -259,24 +276,13 @@ def _view(args: argparse.Namespace) -> int:
 
         is_image = Path(src).suffix.lower() in (".jpg", ".png")
         images = [(load_rgb(src), 0.0)] if is_image else ((f.color, f.timestamp) for f in open_source(src))
-        writer, n = None, 0
-        with HandDetector(args.model, mode="image" if is_image else "video", download=not args.offline) as det:
+        n = 0
+        mode: Literal["image", "video"] = "image" if is_image else "video"
+        with _ImageOut(out, args.fps) as sink, HandDetector(args.model, mode=mode, download=not args.offline) as det:
             for rgb, ts in images:
-                hands = det.detect(rgb, None if is_image else ts)
-                img = cv2.cvtColor(draw_overlay(rgb, 0.0, 0.0, hands), cv2.COLOR_RGB2BGR)
                 n += 1
-                if out.suffix == ".png":
-                    out.parent.mkdir(parents=True, exist_ok=True)
-                    cv2.imwrite(str(out), img)
+                if not sink.write(draw_overlay(rgb, 0.0, 0.0, det.detect(rgb, None if is_image else ts))):
                     break
-                if writer is None:
-                    out.parent.mkdir(parents=True, exist_ok=True)
-                    writer = cv2.VideoWriter(
-                        str(out), cv2.VideoWriter.fourcc(*"mp4v"), args.fps, (img.shape[1], img.shape[0])
-                    )
-                writer.write(img)
-        if writer is not None:
-            writer.release()
     else:
         from eadex.safe_pickle import npy_header
 
