@@ -6,7 +6,7 @@ frame, and finally save the take as an ARCTIC raw sequence with the object traje
 
 Frames: the camera is static at a :class:`CameraPose` (world ← camera, z-up world, e.g. from an
 extrinsic calibration); the lifted hands (camera frame: x right, y down, z forward) are mapped
-into the z-up world with it (:func:`eadex.demo.virtual_capture.camera_take_to_world`), the true
+into the z-up world with it (:func:`camera_take_to_world`), the true
 extrinsics are stored as the sequence's camera and the object trajectory is given in that world
 (where the object stands: by default its base at the world origin, e.g. on the table top at z = 0).
 ``meta.world_frame`` is then ``"world (z-up)"``. Without a pose the take stays in the camera frame
@@ -32,11 +32,13 @@ from typing import Any
 
 import cv2
 import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
 
 from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack, StaticCamera, write_raw
 from eadex.demo.constants import MEDIAPIPE_BONES, mediapipe_to_mano
 from eadex.demo.detect import HandDetection
-from eadex.demo.fit import OnlineFitter
+from eadex.demo.fit import HandModel, OnlineFitter
 from eadex.demo.frames import Frame, Intrinsics
 from eadex.demo.lift import lift_hand
 from eadex.demo.retarget import WORLD_FRAME_Z_UP
@@ -235,7 +237,7 @@ def _fill_missing_rotations(r: np.ndarray, seen: np.ndarray) -> np.ndarray:
     are. Per component, two fits of about the same rotation on either side of the ±π flip of the
     axis-angle (a warm-started fit runs past π, a cold start stays below) would interpolate
     through the identity, ~180° off both."""
-    from scipy.spatial.transform import Rotation, Slerp
+    from scipy.spatial.transform import Slerp
 
     out = _fill_missing(r, seen)  # the ends (held) and a single seen frame
     t = np.arange(len(r))
@@ -253,6 +255,28 @@ class TakeResult:
     sequence: ArcticSequence
     joints: np.ndarray
     paths: dict[str, Path]
+
+
+def _wrist_offset(model: HandModel, left: bool) -> np.ndarray:
+    """The model's wrist position at zero parameters (J0; zero for the skeleton hand)."""
+    z = torch.zeros(1, 3, dtype=model.dtype)
+    with torch.no_grad():
+        kp = model.keypoints(z, torch.zeros(1, 45, dtype=model.dtype), z, torch.tensor([left]))
+    return kp[0, 0].numpy().astype(np.float64)
+
+
+def camera_take_to_world(seq: ArcticSequence, cam: VirtualCamera, model: HandModel) -> ArcticSequence:
+    """Map a camera-frame take (``record_session`` without a camera pose: its world is the camera
+    frame) into the z-up world with ``cam``'s pose (world <- camera)."""
+    r_wc, p = cam.rotation, cam.position
+    tracks = {}
+    for side in ("right", "left"):
+        h: ManoTrack = getattr(seq, side)
+        j0 = _wrist_offset(model, side == "left")
+        rot = Rotation.from_matrix(r_wc[None] @ Rotation.from_rotvec(h.rot).as_matrix()).as_rotvec()
+        trans = (h.trans + j0) @ r_wc.T + p - j0
+        tracks[side] = replace(h, rot=rot, trans=trans)
+    return replace(seq, right=tracks["right"], left=tracks["left"])
 
 
 def record_session(
@@ -355,8 +379,6 @@ def record_session(
     )
     kp = joints[:used]
     if camera_pose is not None:
-        from eadex.demo.virtual_capture import camera_take_to_world  # imports this module
-
         cam = camera_pose.camera(intrinsics)
         seq = camera_take_to_world(seq, cam, fitter.fitter.model)
         info = {**info, "world_frame": WORLD_FRAME_Z_UP, "camera_pose": camera_pose.to_dict()}

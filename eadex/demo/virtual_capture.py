@@ -36,16 +36,15 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import torch
 from scipy.spatial.transform import Rotation
 
-from eadex.demo.arctic import ArcticSequence, ManoTrack
+from eadex.demo.arctic import ArcticSequence
 from eadex.demo.capture_eval import SIDES, CaptureReport, ErrorStats, HandCaptureError, error_stats, sequence_keypoints
 from eadex.demo.capture_scene import ObjectGeometry, frame_scene, keypoint_visibility, visible_area
 from eadex.demo.fit import HandFitter, HandModel, OnlineFitter
 from eadex.demo.frames import Frame
 from eadex.demo.raycast import OWNER_LEFT, OWNER_RIGHT
-from eadex.demo.session import ObjectTrajectory, record_session
+from eadex.demo.session import ObjectTrajectory, camera_take_to_world, record_session
 from eadex.demo.skeleton import SkeletonHand
 from eadex.demo.smooth import gaussian_kernel, smooth_track
 from eadex.demo.virtual_camera import VirtualCamera, render_depth
@@ -103,27 +102,6 @@ def _interp(x: np.ndarray, s: np.ndarray) -> np.ndarray:
     w = (s - i0).reshape(-1, *([1] * (x.ndim - 1)))
     i1 = np.minimum(i0 + 1, len(x) - 1)
     return (1.0 - w) * x[i0] + w * x[i1]
-
-
-def _wrist_offset(model: HandModel, left: bool) -> np.ndarray:
-    """The model's wrist position at zero parameters (J0; zero for the skeleton hand)."""
-    z = torch.zeros(1, 3, dtype=model.dtype)
-    with torch.no_grad():
-        kp = model.keypoints(z, torch.zeros(1, 45, dtype=model.dtype), z, torch.tensor([left]))
-    return kp[0, 0].numpy().astype(np.float64)
-
-
-def camera_take_to_world(seq: ArcticSequence, cam: VirtualCamera, model: HandModel) -> ArcticSequence:
-    """Map a camera-frame take (``record_session``'s world = camera frame) into the world with ``cam``'s pose."""
-    r_wc, p = cam.rotation, cam.position
-    tracks = {}
-    for side in SIDES:
-        h: ManoTrack = getattr(seq, side)
-        j0 = _wrist_offset(model, side == "left")
-        rot = Rotation.from_matrix(r_wc[None] @ Rotation.from_rotvec(h.rot).as_matrix()).as_rotvec()
-        trans = (h.trans + j0) @ r_wc.T + p - j0
-        tracks[side] = replace(h, rot=rot, trans=trans)
-    return replace(seq, right=tracks["right"], left=tracks["left"])
 
 
 def _depth_frames(
@@ -298,4 +276,4 @@ def capture_sequence(
     return out, report
 
 
-__all__ = ["CaptureParams", "CaptureReport", "ErrorStats", "capture_sequence", "camera_take_to_world"]
+__all__ = ["CaptureParams", "CaptureReport", "ErrorStats", "capture_sequence"]
