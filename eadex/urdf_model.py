@@ -472,13 +472,13 @@ def _mesh_refs(robot: Any, base: Path, root: Path) -> tuple[list[MeshRef], list[
 def _parse_xml(path: Path, report: CheckReport) -> Any:
     """The ``<robot>`` element (comments stripped), or None with the defect recorded."""
     parser = etree.XMLParser(remove_blank_text=True, resolve_entities=False, no_network=True)
-    try:
-        root = etree.parse(str(path), parser).getroot()
+    try:  # from the bytes: libxml2's own file reading reports bad encodings as an OSError
+        root = etree.parse(io.BytesIO(path.read_bytes()), parser, base_url=str(path)).getroot()
     except etree.XMLSyntaxError as e:
         report.defects.append(Defect("file", f"not valid XML ({e})"))
         return None
-    except OSError as e:  # lxml's error for bytes that are not in the document's encoding
-        report.defects.append(Defect("file", f"could not be read as XML ({e})"))
+    except OSError as e:
+        report.defects.append(Defect("file", f"could not be read ({e})"))
         return None
     if root.tag != "robot":
         report.defects.append(Defect("file", f"root element is <{root.tag}>, not <robot>: not a URDF"))

@@ -227,7 +227,7 @@ def test_invalid_xml_and_missing_file(tmp_path: Path) -> None:
         load_urdf(bad)
     latin1 = tmp_path / "latin1.urdf"
     latin1.write_bytes("<robot name='caf\u00e9'><link name='a'/></robot>".encode("latin-1"))
-    with pytest.raises(URDFError, match=r"latin1\.urdf: file: could not be read as XML"):
+    with pytest.raises(URDFError, match=r"latin1\.urdf: file: not valid XML \(Invalid bytes in character encoding"):
         load_urdf(latin1)
     with pytest.raises(FileNotFoundError, match="nope.urdf"):
         load_urdf(tmp_path / "nope.urdf")

@@ -23,7 +23,6 @@ Besides the ARCTIC files, ``{name}.joints.npy`` holds the fitted keypoints (T, 2
 from __future__ import annotations
 
 import io
-import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
@@ -44,7 +43,7 @@ from eadex.demo.lift import lift_hand
 from eadex.demo.retarget import WORLD_FRAME_Z_UP
 from eadex.demo.skeleton import model_meta
 from eadex.demo.virtual_camera import VirtualCamera
-from eadex.io import atomic_write_bytes
+from eadex.io import atomic_write_bytes, read_json
 
 SIDES = ("right", "left")
 CAMERA_WORLD_FRAME = "camera (x right, y down, z forward)"
@@ -101,10 +100,7 @@ class CameraPose:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"camera pose file not found: {path}")
-        try:
-            d = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not valid JSON ({e})") from None
+        d = read_json(path)
         if not isinstance(d, dict):
             raise ValueError(f"{path}: expected a JSON object with position_m and quat_wxyz")
         for key in ("position_m", "quat_wxyz"):

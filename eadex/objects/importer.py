@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from eadex.io import atomic_write_text
+from eadex.io import atomic_write_text, read_json
 from eadex.objects.config import PARTS, ObjectConfig
 from eadex.objects.decompose import CoacdParams, decompose, hull_volume, obj_text
 from eadex.objects.urdf import HingeSpec, LinkSpec, inertial_from_mesh, urdf_mesh_files, write_urdf
@@ -343,10 +343,7 @@ def read_meta(folder: str | Path, validate_urdf: bool = True) -> ObjectMeta:
     path = folder / "meta.json"
     if not path.is_file():
         raise FileNotFoundError(f"object asset meta not found: {path} (run `eadex assets build`?)")
-    try:
-        raw = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: invalid JSON ({e})") from e
+    raw = read_json(path)
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: a JSON object expected")
     try:
