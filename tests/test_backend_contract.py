@@ -293,7 +293,7 @@ def test_saturated_pd_stays_stable(
     make: Maker, tol: dict[str, float], hand: str, name: str, start: float, end: float
 ) -> None:
     """A PD step large enough to saturate the joint's force limit neither diverges nor flings any
-    joint (every hand joint under 100 rad/s), and the target is reached within 2 s."""
+    joint (every hand joint under 100 rad/s), and the target is reached within 1 s."""
     b = make(hand, "box")
     s = hands_away(b)
     s = set_hand_pose(b, {name: start}, s)
@@ -302,12 +302,12 @@ def test_saturated_pd_stays_stable(
     target[0, k] = end
     b.set_joint_targets(target)
     fastest = 0.0
-    for _ in range(int(round(2.0 / b.spec.control_dt))):
+    for _ in range(int(round(1.0 / b.spec.control_dt))):
         run(b, 1)
         fastest = max(fastest, float(np.abs(b.get_state().hand_qvel).max()))
     assert fastest < 100.0, f"{hand} {name}: a hand joint reached {fastest:.3g} rad/s"
     err = joint(b, b.get_state(), name)[0] - end
-    assert abs(err) < tol["pd_reach_rad"], f"{hand} {name}: error {err} after 2 s"
+    assert abs(err) < tol["pd_reach_rad"], f"{hand} {name}: error {err} after 1 s"
 
 
 def test_mimic_joints_track(make: Maker, tol: dict[str, float]) -> None:
