@@ -127,7 +127,10 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             :class:`~eadex.env.EaDexEnv`
             (``demo=None``: the built-in demonstration of hand × object).
         seed: seeds the env at construction (a ``reset()`` without a seed before any seeded
-            reset starts from it, so runs are reproducible by default).
+            reset starts from it, so runs are reproducible by default). On SAPIEN a
+            ``reset(seed=s)`` after other episodes replays them only approximately (PhysX keeps
+            solver history that ``set_state`` cannot clear; measured: first differs at step 12 by
+            1.6e-4); a fresh env with the same seed replays exactly on every backend.
         render_mode: must be None.
     """
 

@@ -84,7 +84,6 @@ class RslRlVecEnv(VecEnv):
         self.num_envs = env.num_envs
         self.num_actions = env.action_dim
         self.max_episode_length = env.max_episode_steps
-        self.episode_length_buf = env.stats.length.clone()
         self.device = str(env.device)
         self.cfg = (
             cfg if cfg is not None else {"hand": env.hand, "object": env.object_name, "backend": env.backend_name}
@@ -104,10 +103,23 @@ class RslRlVecEnv(VecEnv):
         self.on_rollout_start: Callable[[], None] | None = None
         self.on_rollout_end: Callable[[RolloutStats], None] | None = None
 
+    @property
+    def episode_length_buf(self) -> torch.Tensor:  # type: ignore[override]
+        """(N,) control steps of each env's current episode (a copy of the env's own counters)."""
+        return self.env.stats.length.clone()
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        raise AttributeError(
+            "RslRlVecEnv.episode_length_buf follows the env's episodes and cannot be set (rsl-rl's "
+            "learn(init_at_random_ep_len=True) sets it, which would end episodes in the middle of the demo): "
+            "start with EaDexEnv.reset_staggered() instead, which puts each env at a random demo frame, "
+            "and wrap it with RslRlVecEnv(env, obs, staggered=True), as eadex.train.Trainer does"
+        )
+
     def sync(self) -> None:
-        """Re-read observations and episode lengths after the env's state was restored."""
+        """Re-read observations after the env's state was restored (episode lengths are the env's)."""
         self._obs = self.env.observe()
-        self.episode_length_buf = self.env.stats.length.clone()
 
     def state_dict(self) -> dict[str, Any]:
         """What a checkpoint needs besides the env's own state: the last observations (what the
@@ -155,7 +167,6 @@ class RslRlVecEnv(VecEnv):
         obs, rew, term, trunc, info = self.env.step(actions)
         self._obs = obs
         dones = term | trunc
-        self.episode_length_buf = self.env.stats.length.clone()
         self.last_info = info
         self._record(info, rew)
         log = {f"Reward/{k}": v.mean() for k, v in info["reward_terms"].items()}

@@ -103,3 +103,25 @@ def test_logger_config_and_missing_packages() -> None:
         else:
             cfg = rsl_rl_compat.logger_cfg(kind, "p")
             assert isinstance(cfg, dict) and cfg["project_name"] == "p"
+
+
+def test_random_episode_lengths_are_refused_and_lengths_follow_the_env(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """rsl-rl's learn(init_at_random_ep_len=True) assigns episode_length_buf, which the env would
+    not see (episodes stayed in phase): it is refused, naming reset_staggered; reading it gives the
+    env's own episode lengths."""
+    from eadex.env import EaDexEnv
+    from eadex.task import hold_demo
+
+    env = EaDexEnv(backend="mujoco", hand="inspire", object="box", demo=hold_demo("inspire", frames=20), num_envs=2)
+    try:
+        vec = RslRlVecEnv(env, num_steps_per_env=4)
+        for _ in range(3):
+            vec.step(torch.zeros(2, env.action_dim))
+        assert vec.episode_length_buf.tolist() == env.stats.length.tolist() == [3, 3]
+        cfg = PPOConfig(num_steps_per_env=4, num_learning_epochs=1, num_mini_batches=1, hidden_dims=(16,))
+        runner = rsl_rl_compat.make_runner(vec, cfg.rsl_rl_cfg(), str(tmp_path))
+        with pytest.raises(AttributeError, match="reset_staggered"):
+            runner.learn(num_learning_iterations=1, init_at_random_ep_len=True)
+        rsl_rl_compat.close_writer(runner)
+    finally:
+        env.close()
