@@ -121,6 +121,14 @@ def _sim_and_reference(env: EaDexEnv, r: EpisodeResult) -> tuple[Pose3, Pose3]:
     return (tr.pos, tr.quat, tr.angle), ref
 
 
+def eval_env(cfg: TrainConfig, num_envs: int, seed: int, mode: Mode = "train") -> EaDexEnv:
+    """The env a run is evaluated on: :meth:`TrainConfig.eval_task` (no object assistance, no random
+    start) on the run's backend, seeded with ``seed`` (torch's global generator too, as the
+    policy's sampling reads it); not reset yet."""
+    torch.manual_seed(seed)
+    return cfg.make_env(num_envs=num_envs, seed=seed, mode=mode, task=cfg.eval_task())
+
+
 def _evaluate(
     cfg: TrainConfig,
     policy: str,
@@ -131,9 +139,7 @@ def _evaluate(
     video: str | Path | None = None,
     video_episodes: int = 1,
 ) -> dict[str, Any]:
-    torch.manual_seed(seed)
-    mode: Mode = "replay" if policy == "replay" else "train"
-    env = cfg.make_env(num_envs=num_envs, seed=seed, mode=mode, task=cfg.eval_task())  # no object assistance
+    env = eval_env(cfg, num_envs, seed, "replay" if policy == "replay" else "train")
     rec = None
     try:
         if video is not None:  # film the first episode of envs 0 .. video_episodes - 1

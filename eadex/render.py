@@ -120,19 +120,14 @@ class RunSource(Source):
     seed: int | None = None
 
 
-def run_source(run_dir: str | Path, seed: int | None = None, backend: str | None = None) -> RunSource:
+def run_source(run_dir: str | Path, seed: int | None = None) -> RunSource:
     """A policy-rollout :class:`Source` from a run folder (``config.json`` + its newest valid
     checkpoint), rendered by :func:`render` as :func:`eadex.evaluate.evaluate_run` evaluates it
-    with ``seed`` (None: the evaluation's default) and one env: the same first episode. ``backend``
-    overrides the run's own backend (as ``evaluate_run``'s does; None: the run's)."""
-    from dataclasses import replace
-
+    with ``seed`` (None: the evaluation's default) and one env: the same first episode."""
     from eadex.train_config import load_run_config
 
     run_dir = Path(run_dir)
     cfg = load_run_config(run_dir)
-    if backend:
-        cfg = replace(cfg, backend=backend)
     demo = None
     if cfg.demo_path:
         from eadex.demo.retargeted import RetargetedDemo
@@ -408,16 +403,12 @@ def render(
     else:
         src = demo_source(str(source), obj=obj, human=human)
     mode: Literal["train", "replay"] = "train" if src.policy is not None else "replay"
-    if src.config is not None:  # a run: built exactly as evaluate_run builds its env
-        import torch
-
-        cfg = replace(src.config, backend=backend) if backend else src.config
-        from eadex.evaluate import DEFAULT_EVAL_SEED
+    if src.config is not None:  # a run: the env evaluate_run evaluates on, with one env
+        from eadex.evaluate import DEFAULT_EVAL_SEED, eval_env
 
         s = seed if seed is not None else getattr(src, "seed", None)
         s = DEFAULT_EVAL_SEED if s is None else int(s)
-        torch.manual_seed(s)
-        env = cfg.make_env(num_envs=1, seed=s, mode=mode, task=cfg.eval_task())
+        env = eval_env(replace(src.config, backend=backend) if backend else src.config, 1, s, mode)
     else:
         env = EaDexEnv(backend=backend or "mujoco", hand=src.hand, object=src.object, demo=src.demo, num_envs=1,
                        seed=0 if seed is None else seed, mode=mode)  # fmt: skip
