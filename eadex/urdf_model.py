@@ -49,12 +49,14 @@ from lxml import etree
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 MOVABLE_TYPES = ("revolute", "continuous", "prismatic", "planar", "floating")
 GEOMETRY_TAGS = ("box", "cylinder", "sphere", "mesh")
+#: the six entries of an ``<inertia>`` (all required: yourdfpy fills a missing one with 1 kg·m²)
+_INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 #: numeric attributes checked before yourdfpy parses: tag -> attribute -> allowed value counts
 _NUMERIC: dict[str, dict[str, tuple[int, ...]]] = {
     "origin": {"xyz": (3,), "rpy": (3,)},
     "axis": {"xyz": (3,)},
     "mass": {"value": (1,)},
-    "inertia": {k: (1,) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "inertia": {k: (1,) for k in _INERTIA},
     "limit": {k: (1,) for k in ("lower", "upper", "effort", "velocity")},
     "mimic": {"multiplier": (1,), "offset": (1,)},
     "dynamics": {"damping": (1,), "friction": (1,)},
@@ -259,9 +261,8 @@ def _geometry_defects(link: Any, what: str) -> Iterable[Defect]:
             yield from _size_defects(kids[0], where, tag)
 
 
-#: the dimensions a primitive needs (m), each > 0
-_SIZES = {"box": ("size",), "sphere": ("radius",), "cylinder": ("radius", "length")}
-_INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+#: the dimensions a primitive needs (m), each > 0: its numeric attributes
+_SIZES = {tag: tuple(_NUMERIC[tag]) for tag in ("box", "sphere", "cylinder")}
 
 
 def _size_defects(shape: Any, where: str, tag: str) -> Iterable[Defect]:
