@@ -79,6 +79,11 @@ class Defect:
         return f"{self.element}: {self.problem}"
 
 
+def mimic_multiplier(tag: Any) -> float:
+    """A parsed URDF ``<mimic>`` tag's multiplier: 1 only where the attribute is absent (0 is a value)."""
+    return 1.0 if tag.multiplier is None else float(tag.multiplier)
+
+
 def format_defects(path: Path | str, defects: Sequence[Defect]) -> str:
     """``path: defect`` for one defect, else ``path: N defects:`` and one indented line per defect."""
     if len(defects) == 1:

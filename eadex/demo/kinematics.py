@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eadex.urdf_model import load_urdf
+from eadex.urdf_model import load_urdf, mimic_multiplier
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def _joint_spec(j: Any) -> JointSpec:
     mimic = None
     if j.mimic is not None:
         m = j.mimic
-        mimic = (str(m.joint), 1.0 if m.multiplier is None else float(m.multiplier), float(m.offset or 0.0))
+        mimic = (str(m.joint), mimic_multiplier(m), float(m.offset or 0.0))
     origin = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
     return JointSpec(j.name, j.parent, j.child, origin, j.type, axis, lo, hi, mimic)
 

@@ -44,6 +44,7 @@ from eadex.demo.capture_scene import ObjectGeometry, frame_scene, keypoint_visib
 from eadex.demo.fit import HandFitter, HandModel, OnlineFitter
 from eadex.demo.frames import Frame
 from eadex.demo.raycast import OWNER_LEFT, OWNER_RIGHT
+from eadex.demo.retarget import WORLD_FRAME_Z_UP
 from eadex.demo.session import ObjectTrajectory, camera_take_to_world, record_session
 from eadex.demo.skeleton import SkeletonHand
 from eadex.demo.smooth import gaussian_kernel, smooth_track
@@ -219,7 +220,7 @@ def capture_sequence(
     meta = {
         **dict(truth.meta),
         "source": "virtual capture",
-        "world_frame": "world (z-up)",
+        "world_frame": WORLD_FRAME_Z_UP,
         "capture": {
             "seed": seed,
             "camera": camera.to_dict(),

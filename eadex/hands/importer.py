@@ -44,7 +44,6 @@ from eadex.hands.spec import (
     HandSpecError,
     Primitive,
     load_hand_spec,
-    mimic_multiplier,
     read_hand_spec,
     spec_path,
 )
@@ -245,6 +244,8 @@ class _Side:
 
     def _vendor_mimic(self, vendor_joints: list[Any]) -> dict[str, MimicTag]:
         """The vendor's ``<mimic>`` tags of the hand's joints, chains flattened onto their root source."""
+        from eadex.urdf_model import mimic_multiplier
+
         raw = {j.name: j.mimic for j in vendor_joints if j.type != "fixed" and j.mimic is not None}
         out = {}
         for name, m in raw.items():

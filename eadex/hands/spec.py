@@ -367,11 +367,6 @@ def _primitives(f: Fields, v: Any, where: str) -> tuple[Primitive, ...]:
 
 
 # ---------------------------------------------------------------- against the URDF
-def mimic_multiplier(tag: Any) -> float:
-    """A URDF ``<mimic>`` tag's multiplier: 1 only where the attribute is absent (0 is a value)."""
-    return 1.0 if tag.multiplier is None else float(tag.multiplier)
-
-
 def load_hand_spec(path: str | Path, side: Side = "right") -> HandConfig:
     """The :class:`HandConfig` of ``side`` declared by the spec at ``path`` (a ``spec.yaml`` or a
     hand folder), checked field by field and against that side's URDF."""
@@ -406,7 +401,7 @@ def _load_cached(path: str, side: Side, stamp: tuple[tuple[int, int], ...]) -> H
 
 def config_from_spec(spec: HandSpec) -> HandConfig:
     """Check ``spec`` against its URDF and build the :class:`HandConfig`."""
-    from eadex.urdf_model import load_urdf
+    from eadex.urdf_model import load_urdf, mimic_multiplier
 
     f = Fields(spec.path)
     field_urdf = "urdf"
