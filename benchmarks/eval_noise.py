@@ -71,14 +71,14 @@ def _evaluate(job: tuple[Any, ...]) -> tuple[str, dict[str, Any]]:
 
 def _checkpoint(run: Path, r: dict[str, Any]) -> Path | None:
     """The checkpoint the grid evaluated (the result's ``eval.checkpoint`` in the run folder), else
-    the run folder's newest checkpoint file; None when there is none."""
+    the one ``evaluate_run`` would pick, the newest that verifies (``CheckpointStore.newest_valid``);
+    None when there is none."""
     from eadex.checkpoints import CheckpointStore
 
     name = r["eval"].get("checkpoint")
     if name and (run / "checkpoints" / str(name)).is_file():
         return run / "checkpoints" / str(name)
-    files = CheckpointStore(run / "checkpoints").files()
-    return files[-1][1] if files else None
+    return CheckpointStore(run / "checkpoints").newest_valid().path
 
 
 def source(grid: Path, r: dict[str, Any]) -> dict[str, Any]:
