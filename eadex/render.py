@@ -38,6 +38,7 @@ from eadex.drawing import (  # noqa: E402
     Source,
     colorize,
 )
+from eadex.io import staged_folder, swap_in  # noqa: E402
 
 
 def load_human_keypoints(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
@@ -287,37 +288,12 @@ def write_video(frames: Sequence[np.ndarray], path: Path, fps: float) -> tuple[P
 
 def write_frames(frames: Sequence[np.ndarray], folder: Path) -> Path:
     """PNG frames ``00000.png`` ... as the whole content of ``folder``: written into a fresh folder
-    beside it, which then replaces the old one (renamed aside, then removed). Nothing of an
-    earlier, longer clip is left; when writing fails, the old folder stays as it was."""
-    import shutil
-    import uuid
-
-    folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tag = f".{folder.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-    tmp, old = folder.with_name(tag + ".tmp"), folder.with_name(tag + ".old")
-    tmp.mkdir()
-    try:
+    beside it, which then replaces the old one (:func:`eadex.io.swap_in`). Nothing of an earlier,
+    longer clip is left; when writing fails, the old folder stays as it was."""
+    with staged_folder(folder) as tmp:
         for i, fr in enumerate(frames):
             save_png(fr, tmp / f"{i:05d}.png")
-        had_old = folder.exists() or folder.is_symlink()
-        if had_old:
-            os.replace(folder, old)
-        try:
-            os.replace(tmp, folder)
-        except BaseException:
-            if had_old:
-                os.replace(old, folder)
-            raise
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if had_old:
-        if old.is_dir() and not old.is_symlink():
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            old.unlink(missing_ok=True)
-    return folder
+        return swap_in(tmp, folder)
 
 
 def save_png(img: np.ndarray, path: Path) -> Path:

@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from eadex.io import chmod_usual
+
 #: H.264 encoders tried in this order (the first one the ffmpeg binary has is used)
 H264_ENCODERS: tuple[str, ...] = ("libx264", "libopenh264")
 #: libx264 constant rate factor (0 lossless … 51 worst; 18-23 is visually near lossless for renders)
@@ -245,9 +247,7 @@ class Mp4Writer:
                 raise VideoError(f"ffmpeg wrote {info} for {self.path}, expected h264 {w}x{h}")
             with open(tmp, "rb") as fh:
                 os.fsync(fh.fileno())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
+            chmod_usual(tmp, 0o666)
             os.replace(tmp, self.path)
         except OSError as e:
             raise VideoError(f"writing {self.path} with ffmpeg ({self._exe}, {self._codec}) failed: {e}") from e

@@ -27,8 +27,6 @@ The spec file is copied into the folder unchanged, and the folder is checked wit
 from __future__ import annotations
 
 import hashlib
-import shutil
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +66,7 @@ from eadex.hands.urdfgen import (
     to_urdf,
     with_wrist,
 )
+from eadex.io import staged_folder, swap_in
 
 #: Link and joint names EaDex's virtual wrist uses (a vendor name among them must be renamed).
 RESERVED_LINKS = ("base", *(f"{j}_link" for j in WRIST_JOINTS))
@@ -441,23 +440,16 @@ def import_hand(urdf_left: str | Path, urdf_right: str | Path, spec: str | Path,
         text, side_notes = generated_text(vendors[side], s)
         texts[rel] = text
         notes += side_notes
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
+    with staged_folder(out.resolve()) as tmp:  # beside the real folder: its file system
         for rel, text in texts.items():
-            (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
-            (Path(tmp) / rel).write_text(text, encoding="utf-8")
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / rel).write_text(text, encoding="utf-8")
         for side in SIDES:  # the whole folder must load before it is used
             try:
-                load_hand_spec(Path(tmp) / SPEC_FILE, side)
+                load_hand_spec(tmp / SPEC_FILE, side)
             except HandSpecError as e:  # name the user's spec, not the scratch copy
                 raise HandSpecError(src, e.field, e.problem.replace(str(tmp), str(out))) from None
-        out.mkdir(exist_ok=True)
-        files = []
-        for rel in texts:
-            dest = out / rel
-            if dest.resolve() != (Path(tmp) / rel).resolve():
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                shutil.move(str(Path(tmp) / rel), str(dest))
-            files.append(dest)
+        swap_in(tmp, out, [*(rel for rel in texts if rel != Path(SPEC_FILE)), Path(SPEC_FILE)])  # the spec last
+    files = [out / rel for rel in texts]
     configs = {side: load_hand_spec(out / SPEC_FILE, side) for side in SIDES}
     return ImportResult(out, tuple(files), configs, tuple(notes))

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from importlib import metadata
@@ -20,7 +17,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from eadex.io import atomic_write_text
+from eadex.io import atomic_write_text, staged_folder, swap_in
 from eadex.paths import cache_dir
 
 _CACHE_FORMAT = "eadex-coacd-v1"
@@ -146,19 +143,12 @@ def decompose(mesh: trimesh.Trimesh, params: CoacdParams | None = None, use_cach
     pieces = [trimesh.Trimesh(v, f, process=True) for v, f in raw if len(f) >= 4]
     if not pieces:
         raise ValueError(f"coacd returned no convex piece for a mesh of {len(mesh.vertices)} vertices")
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{key[:12]}.", dir=root))
-    try:
+    with staged_folder(folder) as tmp:
         for i, p in enumerate(pieces):
             atomic_write_text(tmp / f"piece_{i:03d}.obj", obj_text(p))
         info = {"params": params.to_dict(), "coacd_version": version, "num_pieces": len(pieces), "seconds": seconds}
         atomic_write_text(tmp / "params.json", json.dumps(info, indent=2, sort_keys=True) + "\n")
-        if folder.exists():  # another process won the race, or use_cache=False: replace
-            shutil.rmtree(folder, ignore_errors=True)
-        os.replace(tmp, folder)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        swap_in(tmp, folder)  # an existing folder (another process won the race, or use_cache=False) is replaced
     # return the pieces as stored (OBJ precision), so a fresh run and a cache hit give the same result
     return Decomposition(tuple(_load_folder(folder)), key, params, version, seconds, False, folder)
 

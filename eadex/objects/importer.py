@@ -16,10 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +25,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from eadex.io import atomic_write_text, read_json
+from eadex.io import atomic_write_text, read_json, staged_folder, swap_in
 from eadex.objects.config import PARTS, ObjectConfig
 from eadex.objects.decompose import CoacdParams, decompose, hull_volume, obj_text
 from eadex.objects.urdf import HingeSpec, LinkSpec, inertial_from_mesh, urdf_mesh_files, write_urdf
@@ -216,19 +213,13 @@ def import_object(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"{out} exists and is not a folder")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    real = out.resolve()
-    tmp = Path(tempfile.mkdtemp(prefix=f".{real.name}.", dir=real.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)  # mkdtemp makes 0700; a new asset folder gets the usual permissions
+    with staged_folder(out.resolve()) as tmp:  # beside the real folder: its file system
         files = _write_asset(tmp, name, (bottom, top), (mb, mt), axis, origin, lims, params, rest_height)
         load_object(tmp)  # the whole folder must load before it replaces anything
-        _swap_in(tmp, out, files)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        swap_in(tmp, out, files)  # meta.json last
+        for old in (out / "collision").glob(_PIECE_GLOB):  # pieces the new asset no longer names
+            if f"collision/{old.name}" not in files:
+                old.unlink()
     return load_object(out)
 
 
@@ -292,21 +283,6 @@ def _write_asset(
     }
     atomic_write_text(out / "meta.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return [*written, "collision/coacd.json", urdf_name, "meta.json"]
-
-
-def _swap_in(tmp: Path, out: Path, files: list[str]) -> None:
-    """Put the asset built in ``tmp`` in place of ``out``'s: a new ``out`` is ``tmp`` renamed; an
-    existing one gets each file by an atomic rename (as :func:`eadex.hands.importer.import_hand`
-    does; its other files stay), ``meta.json`` last, then loses the collision pieces no longer named."""
-    if not out.exists():
-        os.replace(tmp, out)
-        return
-    for rel in files:
-        (out / rel).parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp / rel, out / rel)
-    for old in (out / "collision").glob(_PIECE_GLOB):
-        if f"collision/{old.name}" not in files:
-            old.unlink()
 
 
 def _t3(v: np.ndarray) -> tuple[float, float, float]:
