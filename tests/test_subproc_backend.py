@@ -179,6 +179,43 @@ def test_arguments_that_do_not_pickle_for_one_worker_leave_no_reply_unread() -> 
         b.close()
 
 
+@pytest.mark.parametrize("where", ["step", "get_state"])
+def test_a_call_interrupted_while_waiting_leaves_the_next_calls_in_step(
+    where: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C while the owner waits for the replies (a KeyboardInterrupt in the wait): the call's
+    replies stay unread. The next calls read and drop them first, and get their own: here a
+    state that equals an uninterrupted twin's after the same steps (the interrupted step ran)."""
+    require_backend("pybullet")
+    import eadex.backends.subproc as sp
+
+    b = SubprocBackend(backend_class("pybullet"), scene(), 3, workers=2)
+    ref = backend_class("pybullet")(scene(), 3)
+    try:
+        targets = np.tile(b.actuated_limits[:, 1], (3, 1))
+        for sim in (b, ref):
+            sim.set_joint_targets(targets)
+        wait = sp._await
+
+        def interrupted(*args: Any) -> Any:
+            monkeypatch.setattr(sp, "_await", wait)  # once
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(sp, "_await", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            b.step() if where == "step" else b.get_state()
+        if where == "step":
+            ref.step()
+        for _ in range(2):
+            np.testing.assert_array_equal(b.step(), ref.step())
+        got, want = b.get_state(), ref.get_state()
+        for field in vars(want):
+            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
+    finally:
+        b.close()
+        ref.close()
+
+
 def test_spec_and_urdf_errors_survive_pickle() -> None:
     """They are raised in workers and re-raised in the owner with their type, message and fields."""
     spec_error = HandSpecError("./hands/x//spec.yaml", "gains.fingers.kp", "expected a number > 0")

@@ -117,6 +117,9 @@ class SubprocBackend(Lifecycle):
         self._template: subprocess.Popen[bytes] | None = None
         self._template_conn: Connection | None = None
         self._closed = False
+        #: per worker: requests sent whose reply is not read yet (more than one only after a call
+        #: was interrupted, e.g. by Ctrl-C, while it waited: the next call reads those first)
+        self._unread = [0] * k
         # validated here, once: a bad URDF fails in this process, and the workers need no URDF parser
         self._validated: list[FileKey] = validate_scene(spec)
         self.restarts = 0  #: workers restarted after dying in ``step`` (at most MAX_RESTARTS)
@@ -160,6 +163,7 @@ class SubprocBackend(Lifecycle):
             self._conns[w], self._procs[w] = conn, proc
         n = int(self._bounds[w + 1] - self._bounds[w])
         conn.send((self._backend, self.spec, n, self._kwargs, self._validated))
+        self._unread[w] = 1  # its build reply
 
     def _fork(self, k: int) -> bool:
         """Start the template process and have it fork the ``k`` workers; False (a warning said
@@ -186,6 +190,7 @@ class SubprocBackend(Lifecycle):
         ok, value = _await(ctl, proc, f"{self.backend_name} template process", "build")
         if ok:
             self._procs = [_fork_template.ForkedWorker(pid) for pid in value]
+            self._unread = [1] * k  # each forked worker's build reply
             return True
         for conn in (ctl, *conns):
             conn.close()
@@ -231,16 +236,32 @@ class SubprocBackend(Lifecycle):
         except OSError as e:
             proc = self._procs[w]
             raise WorkerDied(f"{self.backend_name} worker {w} (pid {proc.pid}) is gone (sending {method})") from e
+        self._unread[w] += 1
 
     def _receive(self, w: int, what: str) -> tuple[bool, Any]:
         """Worker ``w``'s reply to its last request: (True, value) or (False, its exception).
         WorkerDied when it ended or dropped the connection, RuntimeError when it hangs."""
-        return _await(self._conns[w], self._procs[w], f"{self.backend_name} worker {w}", what)
+        reply = _await(self._conns[w], self._procs[w], f"{self.backend_name} worker {w}", what)
+        self._unread[w] -= 1
+        return reply
+
+    def _catch_up(self) -> None:
+        """Read and drop the replies that an interrupted call (a KeyboardInterrupt while it waited)
+        left unread, so that the next call reads its own. What the interrupted call asked for has
+        happened in every worker it reached (an interrupted ``step`` stepped them). A worker found
+        dead here is left to the call, which finds it so when it sends."""
+        for w in range(self.workers):
+            while self._unread[w] > 0:
+                try:
+                    self._receive(w, "a reply an interrupted call left unread")
+                except WorkerDied:
+                    self._unread[w] = 0
 
     def _call(self, method: str, per_worker: dict[int, tuple[Any, ...]]) -> list[Any]:
         """Send ``method(*args)`` to each worker in ``per_worker``, then collect the replies in worker
         order. Every reply sent for is read before the first error is raised: calls stay in step."""
         self._check_open()
+        self._catch_up()
         sent: list[int] = []
         error: BaseException | None = None
         try:
@@ -316,6 +337,7 @@ class SubprocBackend(Lifecycle):
         (e.g. the engine crashed) is restarted, up to MAX_RESTARTS times, and its envs report
         diverged: the caller resets them with ``set_state``, as for any diverged env."""
         self._check_open()
+        self._catch_up()
         k = self.workers
         dead: dict[int, WorkerDied] = {}
         for w in range(k):
