@@ -6,8 +6,12 @@ call it while loading, so a crafted ``.pkl`` or object-array ``.npy`` runs arbit
 (``_reconstruct`` / ``ndarray`` / ``_frombuffer``, under numpy 1.x ``numpy.core`` and 2.x
 ``numpy._core`` paths), dtypes, numpy scalars, and the builtin containers and scalars — and
 refuses every other global with a :class:`RefusedPickleError` (a ``ValueError``) naming the file
-and the global, before anything is called. Callers with a wider but still closed set (the MANO
-loader: chumpy stand-ins, scipy.sparse matrices) pass an ``extra`` resolver on top of it.
+and the global, before anything is called. A pickled dtype state is checked too: the dtype is
+built only if it equals, flags, size and layout included, what numpy's constructor makes of its
+description. A state that rewrites them is refused: for instance an object dtype whose flags say
+it holds no references, with which ``scalar`` would read 8 bytes of the file as an object pointer.
+Callers with a wider but still closed set (the MANO loader: chumpy stand-ins, scipy.sparse
+matrices) pass an ``extra`` resolver on top of it.
 
 * :func:`load_pickle` — a ``.pkl`` file.
 * :func:`load_npy` — a ``.npy`` file: a plain array through ``np.load(allow_pickle=False)``; an
@@ -85,12 +89,16 @@ def _py3_name(module: str, name: str) -> tuple[str, str]:
     return _compat_pickle.IMPORT_MAPPING.get(module, module), name
 
 
-class RestrictedUnpickler(pickle.Unpickler):
+class RestrictedUnpickler(pickle._Unpickler):
     """An unpickler that resolves only allow-listed globals; ``where`` names the file in errors.
 
     ``extra(module, name)`` may admit more globals (return the object, or None to refuse);
-    ``allowed`` describes the admitted set in the refusal message.
+    ``allowed`` describes the admitted set in the refusal message. It is the pure-Python
+    unpickler, whose ``BUILD`` step can be checked (:meth:`load_build`); the arrays of our files
+    are a few large byte strings each, so its speed does not matter here.
     """
+
+    dispatch = dict(pickle._Unpickler.dispatch)
 
     def __init__(
         self,
@@ -116,6 +124,58 @@ class RestrictedUnpickler(pickle.Unpickler):
     def persistent_load(self, pid: Any) -> Any:
         """Persistent ids are never data of ours: refuse them."""
         raise RefusedPickleError(f"{self.where}: refused to unpickle a persistent id ({self.allowed})")
+
+    def load_build(self) -> None:
+        """``BUILD`` (``obj.__setstate__(state)``), a dtype's state checked first (module docstring)."""
+        inst = self.stack[-2]
+        if isinstance(inst, np.dtype):
+            self._build_dtype(inst, self.stack[-1])
+            del self.stack[-1]
+            return
+        super().load_build()
+
+    dispatch[pickle.BUILD[0]] = load_build
+
+    def _build_dtype(self, inst: np.dtype[Any], state: Any) -> None:
+        """Apply ``state`` to a fresh dtype, refusing any that numpy would not build itself."""
+
+        def refuse(why: str) -> RefusedPickleError:
+            return RefusedPickleError(f"{self.where}: refused a pickled dtype state {state!r}: {why} ({self.allowed})")
+
+        if not isinstance(state, tuple) or len(state) < 8:
+            raise refuse("not numpy's dtype state")
+        built = np.dtype(inst, copy=True)  # a refused state must not reach the original
+        try:
+            built.__setstate__(state)
+            usual = _as_numpy_builds(built)
+        except Exception as e:
+            raise refuse(f"numpy would not build it ({e})") from None
+        if usual != built or (built.flags, built.itemsize, built.alignment) != (
+            usual.flags,
+            usual.itemsize,
+            usual.alignment,
+        ):
+            raise refuse(f"its flags, size or layout are not numpy's for {usual}")
+        inst.__setstate__(state)
+
+
+def _as_numpy_builds(d: np.dtype[Any]) -> np.dtype[Any]:
+    """The dtype numpy's constructor builds from ``d``'s description (type, byte order, size; the
+    fields' types and offsets, or the sub-array's base and shape), which checks what a pickled
+    state can skip (object fields that overlap or fall outside the item)."""
+    if d.fields is not None:
+        names = list(d.names or ())
+        spec = {
+            "names": names,
+            "formats": [d.fields[n][0] for n in names],
+            "offsets": [d.fields[n][1] for n in names],
+            "titles": [d.fields[n][2] if len(d.fields[n]) > 2 else None for n in names],
+            "itemsize": d.itemsize,
+        }
+        return np.dtype(spec, align=d.isalignedstruct)
+    if d.subdtype is not None:
+        return np.dtype(d.subdtype)
+    return np.dtype(d.str)
 
 
 def unpickle(

@@ -149,6 +149,69 @@ def test_malicious_npy_refused(glob: str, tmp_path: Path, capsys: pytest.Capture
     assert not marker.exists() and not (tmp_path / "v.png").exists()
 
 
+def _forged_object_scalar(address: int, marker: Path | None = None) -> bytes:
+    """A pickle built from allow-listed globals only: ``dtype('O8')`` whose BUILD state sets its
+    flags to 0 (no references held), then ``multiarray.scalar`` of it over 8 bytes holding
+    ``address``, which numpy would take as an object pointer; with ``marker``, that object is
+    called with ``touch <marker>``."""
+    glob = lambda mod, name: f"c{mod}\n{name}\n".encode()  # noqa: E731
+    zero_flags = b"(K\x03X\x01\x00\x00\x00|NNNJ\xff\xff\xff\xffJ\xff\xff\xff\xffK\x00tb"
+    forged = (
+        glob("numpy._core.multiarray", "scalar")
+        + glob("numpy", "dtype")
+        + b"X\x02\x00\x00\x00O8\x89\x88\x87R"
+        + zero_flags
+        + b"C\x08"
+        + address.to_bytes(8, "little")
+        + b"\x86R"
+    )
+    call = b""
+    if marker is not None:
+        cmd = f"touch '{marker}'".encode()
+        call = b"X" + len(cmd).to_bytes(4, "little") + cmd + b"\x85R"
+    return b"\x80\x02" + forged + call + b"."
+
+
+class _DtypeState:
+    """Pickles as ``numpy.dtype(*args)`` with the BUILD state ``state`` (any state, numpy's or not)."""
+
+    def __init__(self, args: tuple[Any, ...], state: tuple[Any, ...]) -> None:
+        self.args, self.state = args, state
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (np.dtype, self.args, self.state)
+
+
+def test_a_dtype_state_that_forges_an_object_pointer_is_refused(tmp_path: Path) -> None:
+    """numpy.dtype and multiarray.scalar are allowed, but a dtype whose pickled state rewrites its
+    flags is not built, so no 8 bytes of a file ever become an object (here os.system, called)."""
+    marker = tmp_path / "marker"
+    p = tmp_path / "evil.pkl"
+    p.write_bytes(_forged_object_scalar(id(os.system), marker))
+    with pytest.raises(RefusedPickleError, match=r"evil\.pkl: refused a pickled dtype state .*flags"):
+        load_pickle(p)
+    assert not marker.exists()
+    assert np.dtype("O").flags == np.dtype("O", copy=True).flags  # the shared object dtype is intact
+    overlap = _DtypeState(  # an object field and an integer field on the same 8 bytes
+        ("V8", False, True), (3, "|", None, ("o", "i"), {"o": (np.dtype("O"), 0), "i": (np.dtype("u8"), 0)}, 8, 8, 63)
+    )
+    p.write_bytes(pickle.dumps(overlap, protocol=2))
+    with pytest.raises(RefusedPickleError, match="overlapping object fields"):
+        load_pickle(p)
+    for proto in (0, 2, 5):  # what numpy itself pickles still loads, byte order and layout kept
+        for a in (
+            np.arange(6.0).reshape(2, 3).T,
+            np.array(["ab", "c"]),
+            np.arange(3, dtype=">i4"),
+            np.float32(2),
+            np.zeros(2, dtype=[("o", "O"), ("a", ("f4", 2))]),
+            np.zeros(2, dtype=np.dtype([("x", "f4"), ("n", "i8")], align=True)),
+        ):
+            p.write_bytes(pickle.dumps(a, protocol=proto))
+            got, want = load_pickle(p), pickle.loads(p.read_bytes())
+            assert got.dtype == want.dtype and np.array_equal(got, a) and np.shape(got) == np.shape(a)
+
+
 def test_malicious_pkl_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     marker = tmp_path / "marker.npy"
     p = tmp_path / "kp.pkl"
