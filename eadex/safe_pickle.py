@@ -98,7 +98,8 @@ class RestrictedUnpickler(pickle._Unpickler):
     are a few large byte strings each, so its speed does not matter here.
     """
 
-    dispatch = dict(pickle._Unpickler.dispatch)
+    dispatch = dict(pickle._Unpickler.dispatch)  # type: ignore[attr-defined]
+    stack: list[Any]  # the pure-Python unpickler's value stack
 
     def __init__(
         self,
@@ -132,9 +133,9 @@ class RestrictedUnpickler(pickle._Unpickler):
             self._build_dtype(inst, self.stack[-1])
             del self.stack[-1]
             return
-        super().load_build()
+        pickle._Unpickler.load_build(self)  # type: ignore[attr-defined]
 
-    dispatch[pickle.BUILD[0]] = load_build
+    dispatch[pickle.BUILD[0]] = load_build  # type: ignore[assignment]
 
     def _build_dtype(self, inst: np.dtype[Any], state: Any) -> None:
         """Apply ``state`` to a fresh dtype, refusing any that numpy would not build itself."""
@@ -144,7 +145,7 @@ class RestrictedUnpickler(pickle._Unpickler):
 
         if not isinstance(state, tuple) or len(state) < 8:
             raise refuse("not numpy's dtype state")
-        built = np.dtype(inst, copy=True)  # a refused state must not reach the original
+        built: Any = np.dtype(inst, copy=True)  # a refused state must not reach the original
         try:
             built.__setstate__(state)
             usual = _as_numpy_builds(built)
@@ -156,7 +157,7 @@ class RestrictedUnpickler(pickle._Unpickler):
             usual.alignment,
         ):
             raise refuse(f"its flags, size or layout are not numpy's for {usual}")
-        inst.__setstate__(state)
+        inst.__setstate__(state)  # type: ignore[attr-defined]
 
 
 def _as_numpy_builds(d: np.dtype[Any]) -> np.dtype[Any]:
@@ -165,11 +166,12 @@ def _as_numpy_builds(d: np.dtype[Any]) -> np.dtype[Any]:
     state can skip (object fields that overlap or fall outside the item)."""
     if d.fields is not None:
         names = list(d.names or ())
-        spec = {
+        fields: dict[str, Any] = dict(d.fields)
+        spec: Any = {
             "names": names,
-            "formats": [d.fields[n][0] for n in names],
-            "offsets": [d.fields[n][1] for n in names],
-            "titles": [d.fields[n][2] if len(d.fields[n]) > 2 else None for n in names],
+            "formats": [fields[n][0] for n in names],
+            "offsets": [fields[n][1] for n in names],
+            "titles": [fields[n][2] if len(fields[n]) > 2 else None for n in names],
             "itemsize": d.itemsize,
         }
         return np.dtype(spec, align=d.isalignedstruct)
