@@ -67,6 +67,7 @@ from eadex.train_config import (
     default_annealing,
     hparams,
     load_run_config,
+    resume_mismatch,
     to_jsonable,
 )
 from eadex.vecenv import RolloutStats, RslRlVecEnv
@@ -123,11 +124,6 @@ def zero_last_linear(model: torch.nn.Module) -> None:
     with torch.no_grad():
         last[-1].weight.zero_()
         last[-1].bias.zero_()
-
-
-def _seed_everything(seed: int) -> None:
-    torch.manual_seed(seed)
-    np.random.seed(seed % (2**32))
 
 
 #: what a run folder holds besides checkpoints and the logger's files (removed by ``overwrite=True``)
@@ -210,7 +206,8 @@ class Trainer:
                 )
         else:
             prepare_run_dir(self.run_dir, overwrite)
-        _seed_everything(cfg.seed)
+        torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed % (2**32))
         torch.set_num_threads(1)
         self.env = cfg.make_env()
         # the critic-only warm-up is a fraction of the run as it started: a resume that extends
@@ -262,7 +259,7 @@ class Trainer:
         self.vec.on_rollout_end = self._on_rollout_end
         rsl_rl_compat.add_iteration_hook(self.runner, self._on_iteration)
         if found is not None and found.path is not None and found.state is not None:
-            self._restore(found.state)
+            self._restore(found.state, found.path)
             dropped = truncate_metrics(self.run_dir, self.iteration)
             skipped = "".join(f"; skipped {p.name}: {why}" for p, why in found.skipped)
             self.resume_note = f"resumed from {found.path.name} (iteration {self.iteration}){skipped}"
@@ -341,7 +338,9 @@ class Trainer:
         self.vec.load_state_dict(vec_state)
         return path
 
-    def _restore(self, state: dict[str, Any]) -> None:
+    def _restore(self, state: dict[str, Any], path: Path) -> None:
+        if diff := resume_mismatch(state.get("config"), self.cfg):  # e.g. another object or backend
+            raise CheckpointError(f"{path}: written by a run with another config ({', '.join(diff)})")
         try:
             self.alg.load(state["alg"], None, strict=True)
             self.alg.learning_rate = float(state["learning_rate"])
@@ -359,8 +358,8 @@ class Trainer:
                 if state.get("curriculum") is None:
                     raise ValueError("the run has a curriculum, the checkpoint none")
                 self.curriculum.load_state_dict(state["curriculum"])
-        except (KeyError, RuntimeError, TypeError, ValueError) as e:
-            raise CheckpointError(f"checkpoint in {self.ckpt_dir} does not fit this run: {e!r}") from e
+        except (AttributeError, IndexError, KeyError, RuntimeError, TypeError, ValueError) as e:
+            raise CheckpointError(f"{path} does not fit this run: {e!r}") from e
         self.env.set_demo_weights(self.annealer.w_imi, self.annealer.w_bc)
         if self.curriculum is not None:  # the gains in force when the checkpoint was written
             self.env.set_assist_gains(self.curriculum.current())

@@ -413,6 +413,59 @@ def load_run_config(run_dir: str | Path) -> TrainConfig:
     return config_from_json(read_config_json(p), f"{p}: config")
 
 
+#: run-level fields a resumed run may change (the rest would make it a different run)
+RESUMABLE = (
+    "iterations",
+    "time_limit_s",
+    "checkpoint_every",
+    "keep_checkpoints",
+    "logger",
+    "logger_project",
+    "video_every",
+    "compile_step",
+    "sim_workers",
+)
+
+
+def resume_mismatch(saved: Any, cfg: TrainConfig) -> list[str]:
+    """The config fields (dotted, e.g. ``ppo.learning_rate``) beyond :data:`RESUMABLE` in which
+    ``cfg`` differs from ``saved``, the config a checkpoint was written with (its ``"config"``).
+    A field that only one side has (a checkpoint of an older version) is not compared, except a
+    section on one side that is a single value (None) on the other."""
+    if not isinstance(saved, dict):
+        return []
+    a, b = config_args.flatten(saved), config_args.flatten(to_jsonable(cfg))
+
+    def value_above(key: str, flat: dict[str, Any]) -> bool:
+        parts = key.split(".")
+        return any(".".join(parts[:i]) in flat for i in range(1, len(parts)))
+
+    out = set()
+    for k in a.keys() | b.keys():
+        if k.split(".")[0] in RESUMABLE:
+            continue
+        if k in a and k in b:
+            if a[k] != b[k]:
+                out.add(k)
+        elif value_above(k, b if k in a else a):
+            out.add(k.split(".")[0])
+    return sorted(out)
+
+
+def resumed_run_config(run_dir: str | Path) -> TrainConfig:
+    """The config a plain resume of ``run_dir`` continues: its ``config.json`` (written when the
+    run started), with ``iterations`` the larger of its own and that of the newest valid
+    checkpoint (a resume that extended the budget recorded it in its checkpoints only)."""
+    from eadex.checkpoints import CheckpointStore
+
+    cfg = load_run_config(run_dir)
+    saved = (CheckpointStore(Path(run_dir) / "checkpoints").newest_valid().state or {}).get("config")
+    extended = saved.get("iterations") if isinstance(saved, dict) else None
+    if isinstance(extended, int) and not isinstance(extended, bool) and extended > cfg.iterations:
+        cfg = replace(cfg, iterations=extended)
+    return cfg
+
+
 def read_config_json(path: Path) -> dict[str, Any]:
     """The JSON object of config fields in ``path`` (unchecked against the fields); a ValueError
     naming the file when it is not valid JSON or not an object."""
@@ -425,6 +478,7 @@ def read_config_json(path: Path) -> dict[str, Any]:
 __all__ = [
     "DEXMACHINA_EPOCHS",
     "PAPER_SCALE_ITERATIONS",
+    "RESUMABLE",
     "Activation",
     "Logger",
     "PPOConfig",
@@ -437,5 +491,7 @@ __all__ = [
     "hparams",
     "load_run_config",
     "read_config_json",
+    "resume_mismatch",
+    "resumed_run_config",
     "to_jsonable",
 ]

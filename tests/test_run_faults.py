@@ -21,6 +21,7 @@ from eadex.evaluate import evaluate_run
 from eadex.runlog import read_metrics
 from eadex.task import hold_demo
 from eadex.train import PPOConfig, TrainConfig, Trainer
+from eadex.train_config import resumed_run_config
 
 #: metrics that depend on wall-clock time, not on the rollout
 _CLOCK = {"wall_time", "fps"}
@@ -130,6 +131,61 @@ def test_resume_continues_the_uninterrupted_run(finished_run: tuple[TrainConfig,
     assert [m["epoch"] for m in resumed] == [0, 1, 2, 3]  # no epoch twice, env_steps never goes back
     assert [m["env_steps"] for m in resumed] == sorted(m["env_steps"] for m in resumed)
     assert _rollout_metrics(resumed) == _rollout_metrics(full)  # bit-identical rewards, losses, weights
+
+
+def test_a_checkpoint_of_another_config_is_refused(finished_run: tuple[TrainConfig, Path], tmp_path: Path) -> None:
+    """Its state (same shapes) would load into another object, backend or reward: refused, naming
+    the file and the fields; a field a resume may change (the budget) is no mismatch."""
+    cfg, run = finished_run
+    other = tmp_path / "other"
+    shutil.copytree(run, other)
+    variants = {
+        "object": replace(cfg, object="mixer"),
+        "backend": replace(cfg, backend="pybullet"),
+        "seed": replace(cfg, seed=99),
+        "ppo.learning_rate": replace(cfg, ppo=replace(cfg.ppo, learning_rate=1e-2)),
+        "task.rewards.w_task": replace(cfg, task=replace(cfg.task, rewards=replace(cfg.task.rewards, w_task=5.0))),
+    }
+    for field, changed in variants.items():
+        with pytest.raises(
+            CheckpointError, match=rf"ckpt_000004\.pt: written by a run with another config \({field}\)"
+        ):
+            Trainer(changed, other, resume=True)
+    tr = Trainer(replace(cfg, iterations=6, checkpoint_every=3), other, resume=True)
+    tr.close()
+    assert tr.iteration == 4
+
+
+def test_a_plain_resume_keeps_the_budget_a_resume_extended(
+    finished_run: tuple[TrainConfig, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg, run = finished_run
+    ext = tmp_path / "ext"
+    shutil.copytree(run, ext)
+    for p in (ext / "checkpoints").glob("ckpt_000004.pt*"):  # back to iteration 2
+        p.unlink()
+    tr = Trainer(replace(cfg, iterations=5, checkpoint_every=1), ext, resume=True)  # 2 -> 5
+    tr.train()
+    tr.close()
+    assert json.loads((ext / "config.json").read_text())["iterations"] == 4  # the run as it started
+    for p in (ext / "checkpoints").glob("ckpt_000005.pt*"):  # it died after iteration 4 of its 5
+        p.unlink()
+    assert resumed_run_config(ext).iterations == 5
+    assert main(["train", "--resume", str(ext), "--eval-episodes", "2"]) == 0
+    assert [m["epoch"] for m in read_metrics(ext)] == [0, 1, 2, 3, 4]
+
+
+def test_a_checkpoint_field_of_the_wrong_type_names_the_file(
+    finished_run: tuple[TrainConfig, Path], tmp_path: Path
+) -> None:
+    cfg, run = finished_run
+    good = load_checkpoint(run / "checkpoints" / "ckpt_000004.pt")
+    for name, key, value in (("sim", "env", {**good["env"], "sim": [1, 2]}), ("windows", "success_window", 3)):
+        bad = tmp_path / name
+        shutil.copytree(run, bad)
+        CheckpointStore(bad / "checkpoints").save({**good, key: value})  # a valid checksum
+        with pytest.raises(CheckpointError, match=r"ckpt_000004\.pt does not fit this run"):
+            Trainer(cfg, bad, resume=True)
 
 
 def test_damaged_newest_checkpoint_falls_back_to_the_previous(

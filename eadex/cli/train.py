@@ -24,18 +24,6 @@ def _line(label: str, res: dict[str, Any]) -> str:
     )
 
 
-#: run-level fields a resumed run may change (the rest would make it a different run)
-RESUMABLE = (
-    "iterations",
-    "time_limit_s",
-    "checkpoint_every",
-    "keep_checkpoints",
-    "logger",
-    "logger_project",
-    "video_every",
-    "compile_step",
-    "sim_workers",
-)
 #: flag names of config sections that differ from their field name
 RENAME = {"annealing": "anneal"}
 #: ``eadex train``'s own default budget (TrainConfig's is 100)
@@ -216,7 +204,8 @@ def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any
 
 def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
     from eadex.config_args import build, flag_name, flatten, overrides
-    from eadex.train import TrainConfig, load_run_config, to_jsonable
+    from eadex.train import TrainConfig, to_jsonable
+    from eadex.train_config import RESUMABLE, resumed_run_config
 
     over = flatten(overrides(args))
     bad = [flag_name(k, RENAME) for k in over if k not in RESUMABLE]
@@ -228,7 +217,7 @@ def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
             f"--resume continues {run_dir} with its own config: {', '.join(bad)} would change it "
             f"(start a new run from it instead: --config {run_dir / 'config.json'} {' '.join(bad)} ...)"
         )
-    cfg = load_run_config(run_dir)
+    cfg = resumed_run_config(run_dir)  # with the budget a resume extended, unless --iterations says
     return build(TrainConfig, {**to_jsonable(cfg), **over}, "config")
 
 
