@@ -126,8 +126,10 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         hand, object, backend, demo, config, mode, torch_threads, compile_step: as
             :class:`~eadex.env.EaDexEnv`
             (``demo=None``: the built-in demonstration of hand × object).
-        seed: seeds the env at construction (a ``reset()`` without a seed before any seeded
-            reset starts from it, so runs are reproducible by default). On SAPIEN a
+        seed: seeds the env at construction: a ``reset()`` without a seed before any seeded
+            reset starts from it. None (the default, Gymnasium's convention): the first such
+            reset draws the seed from entropy (``self.np_random``), so that the copies
+            ``gym.make_vec(..., vectorization_mode="sync")`` builds differ. On SAPIEN a
             ``reset(seed=s)`` after other episodes replays them only approximately (PhysX keeps
             solver history that ``set_state`` cannot clear; measured: first differs at step 12 by
             1.6e-4); a fresh env with the same seed replays exactly on every backend.
@@ -144,7 +146,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         demo: RetargetedDemo | None = None,
         config: TaskConfig | None = None,
         mode: Mode = "train",
-        seed: int = 0,
+        seed: int | None = None,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
         compile_step: bool = False,
@@ -157,7 +159,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             object=object,
             demo=demo,
             num_envs=1,
-            seed=seed,
+            seed=0 if seed is None else int(seed),
             config=config,
             mode=mode,
             torch_threads=torch_threads,
@@ -168,6 +170,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.action_space = action_space(self.eadex_env)
         self.metadata = _metadata(self.eadex_env)
         self._needs_reset = True
+        self._unseeded = seed is None
         self._closed = False
 
     def reset(
@@ -178,7 +181,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"EaDexGymEnv.reset takes no options, got {sorted(options)}")
-        obs = self.eadex_env.reset(seed)
+        obs = self.eadex_env.reset(_first_seed(self, seed))
         self._needs_reset = False
         return _np(obs[0]), {}
 
@@ -225,6 +228,15 @@ def _masked(values: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
     return out
 
 
+def _first_seed(env: EaDexGymEnv | EaDexVectorEnv, seed: int | None) -> int | None:
+    """The seed ``env.reset`` passes on: ``seed``, or for the first reset of an env built without
+    a seed one drawn from its entropy-seeded ``np_random``; None continues the env's generator."""
+    if seed is None and env._unseeded:
+        seed = int(env.np_random.integers(2**31 - 1))
+    env._unseeded = False
+    return seed
+
+
 class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """``num_envs`` EaDex environments stepped as one batch (``EaDexEnv(num_envs=N)``, numpy in
     and out), autoreset mode ``AutoresetMode.SAME_STEP``: an env whose episode ends this step is
@@ -234,7 +246,8 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
 
     Args:
         num_envs: batch size. The other arguments: as :class:`EaDexGymEnv`; ``seed`` seeds the
-            whole batch (one generator: env i's start differs from env j's).
+            whole batch (one generator: env i's start differs from env j's; None: from entropy
+            at the first reset, as there).
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -248,7 +261,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         demo: RetargetedDemo | None = None,
         config: TaskConfig | None = None,
         mode: Mode = "train",
-        seed: int = 0,
+        seed: int | None = None,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
         compile_step: bool = False,
@@ -264,7 +277,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
             object=object,
             demo=demo,
             num_envs=self.num_envs,
-            seed=seed,
+            seed=0 if seed is None else int(seed),
             config=config,
             mode=mode,
             torch_threads=torch_threads,
@@ -277,6 +290,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**_metadata(self.eadex_env), "autoreset_mode": AutoresetMode.SAME_STEP}
         self._needs_reset = True
+        self._unseeded = seed is None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -285,10 +299,11 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         (observations (num_envs, obs_dim) float32, ``{}``). No options are taken."""
         if seed is not None and not isinstance(seed, (int, np.integer)):
             raise TypeError(f"EaDexVectorEnv.reset: seed must be an int or None (one seed for the batch), got {seed!r}")
+        seed = None if seed is None else int(seed)  # Gymnasium's seeding takes Python ints only
         super().reset(seed=seed)
         if options:
             raise ValueError(f"EaDexVectorEnv.reset takes no options, got {sorted(options)}")
-        obs = self.eadex_env.reset(seed)
+        obs = self.eadex_env.reset(_first_seed(self, seed))
         self._needs_reset = False
         return _np(obs), {}
 

@@ -145,6 +145,29 @@ def test_seeding() -> None:
     envs.close()
 
 
+def test_unseeded_envs_differ_and_seeded_ones_start_from_their_seed() -> None:
+    """Gymnasium's convention: an env built without a seed draws its first from entropy, so the
+    copies of ``make_vec(vectorization_mode="sync")`` differ; one built with ``seed=s`` starts
+    as ``reset(seed=s)`` does; a numpy integer seed is an int."""
+    demo = hold_demo("allegro", frames=30)
+    sync = gym.make_vec("EaDex-Allegro-Mixer-v0", num_envs=3, vectorization_mode="sync", demo=demo)
+    first, _ = sync.reset()
+    assert len({row.tobytes() for row in first}) == 3
+    sync.close()
+    a, b = (EaDexGymEnv(hand="allegro", object="mixer", demo=demo) for _ in range(2))
+    assert not np.array_equal(a.reset()[0], b.reset()[0])
+    built, fresh = (EaDexGymEnv(hand="allegro", object="mixer", demo=demo, seed=s) for s in (5, 0))
+    assert np.array_equal(built.reset()[0], fresh.reset(seed=5)[0])
+    for env in (a, b, built, fresh):
+        env.close()
+    envs = EaDexVectorEnv(num_envs=2, hand="allegro", object="mixer", demo=demo)
+    other = EaDexVectorEnv(num_envs=2, hand="allegro", object="mixer", demo=demo)
+    assert not np.array_equal(envs.reset()[0], other.reset()[0])
+    assert np.array_equal(envs.reset(seed=np.int64(3))[0], other.reset(seed=3)[0])
+    envs.close()
+    other.close()
+
+
 def test_make_vec_is_the_native_vector_env() -> None:
     envs = gym.make_vec("EaDex-Inspire-Mixer-v0", num_envs=8, demo=hold_demo("inspire", frames=30))
     assert isinstance(envs, EaDexVectorEnv) and envs.num_envs == 8
