@@ -14,7 +14,8 @@ from typing import IO, Any
 
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool = True) -> Path:
-    """Call ``write(f)`` on a temp file in the target's folder, fsync, then rename over ``path``."""
+    """Call ``write(f)`` on a temp file in the target's folder, fsync, rename over ``path``, then
+    fsync the folder."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -25,11 +26,27 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], object
             os.fsync(f.fileno())
         chmod_usual(tmp, 0o666)
         os.replace(tmp, path)
+        fsync_folder(path.parent)  # the rename itself survives a power loss
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def fsync_folder(folder: str | os.PathLike[str]) -> None:
+    """``fsync`` a folder, so that a rename into it is on disk (a no-op where folders cannot be
+    opened, e.g. on Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def chmod_usual(path: str | os.PathLike[str], mode: int) -> None:

@@ -87,3 +87,18 @@ def test_failed_rename_puts_the_old_folder_back(tmp_path: Path, monkeypatch: pyt
         swap_in(tmp, out)
     assert _tree(out) == {"0.png": "old"}
     assert _leftovers(tmp_path, out) == []
+
+
+def test_atomic_write_syncs_the_file_and_then_its_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from eadex.io import atomic_write_text
+
+    synced: list[bool] = []  # per fsync: was it a folder
+    real_fsync = os.fsync
+
+    def spy(fd: int) -> None:
+        synced.append(stat.S_ISDIR(os.fstat(fd).st_mode))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", spy)
+    atomic_write_text(tmp_path / "a.json", "{}")
+    assert synced == [False, True] and (tmp_path / "a.json").read_text() == "{}"
