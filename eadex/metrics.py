@@ -89,7 +89,9 @@ def add_auc(
 
 
 def sample_part_points(obj: ObjectConfig, n: int = 500, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` surface points of each part mesh (DexMachina uses 500 vertices per part), seeded."""
+    """The points of each part mesh that ADD is measured on: ``n`` of its vertices, drawn without
+    repeats (seeded), or every vertex once where it has at most ``n`` (DexMachina uses 500
+    vertices per part). No vertex counts twice."""
     import trimesh
 
     rng = np.random.default_rng(seed)
@@ -97,6 +99,5 @@ def sample_part_points(obj: ObjectConfig, n: int = 500, seed: int = 0) -> tuple[
     for path in obj.part_meshes:
         mesh = trimesh.load(path, force="mesh")
         v = np.asarray(mesh.vertices)  # type: ignore[attr-defined]
-        idx = rng.choice(len(v), size=min(n, len(v)), replace=len(v) < n)
-        out.append(v[idx])
+        out.append(v if len(v) <= n else v[rng.choice(len(v), size=n, replace=False)])
     return out[0], out[1]

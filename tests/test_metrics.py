@@ -9,7 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from eadex.metrics import ADD3_THRESHOLDS, ADD_THRESHOLDS, add_auc, auc
+from eadex import objects
+from eadex.metrics import ADD3_THRESHOLDS, ADD_THRESHOLDS, add_auc, auc, sample_part_points
 
 #: a hinge about world z through the origin: the top part's points at radius r move 2 r sin(θ/2)
 OBJ = SimpleNamespace(hinge_axis=(0.0, 0.0, 1.0), hinge_origin=(0.0, 0.0, 0.0))
@@ -60,3 +61,17 @@ def test_auc_is_the_trapezoid_from_zero() -> None:
     assert auc(np.array([0.001]), np.array([0.0, 0.001, 0.002])) == pytest.approx(0.75)
     with pytest.raises(ValueError, match="from 0"):
         auc(np.array([0.0]), np.array([0.001, 0.002]))
+
+
+@pytest.mark.parametrize("name", objects.names())
+@pytest.mark.parametrize("n", [500, 100])
+def test_part_points_are_distinct_vertices(name: str, n: int) -> None:
+    """Each part's ADD points: all its vertices once when it has at most ``n``, else ``n`` distinct
+    ones; never a vertex twice (which would weight it in the mean distance)."""
+    import trimesh
+
+    obj = objects.get(name)
+    for path, pts in zip(obj.part_meshes, sample_part_points(obj, n=n)):
+        v = np.asarray(trimesh.load(path, force="mesh").vertices)
+        assert len(pts) == min(n, len(v)) and len(np.unique(pts, axis=0)) == len(pts)
+        assert np.isin(pts.view([("", pts.dtype)] * 3), v.view([("", v.dtype)] * 3)).all()
