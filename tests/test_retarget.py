@@ -179,3 +179,27 @@ def test_the_wrist_puts_the_knuckle_frame_on_its_target_even_where_its_rotation_
     lag = np.degrees(np.arccos(np.clip((np.einsum("tji,tji->t", rpy_to_mat(wrist[:, 3:]), wanted) - 1) / 2, -1, 1)))
     assert lag.max() > 5.0  # the case this is about: the reached rotation is not the wanted one
     np.testing.assert_allclose(knuckle, m_t, atol=1e-9)
+
+
+def test_a_sequence_smoothed_already_is_not_smoothed_again() -> None:
+    """``eadex smooth`` then ``eadex retarget``: the loader reads ``meta.smoothing`` and smooths
+    once in all; the demo records the σ the take was smoothed with."""
+    from eadex import objects
+    from eadex.demo import retarget as R
+    from eadex.demo.arctic import read_raw
+    from eadex.demo.builtin import DATA_DIR
+    from eadex.demo.smooth import smooth_sequence
+
+    raw = read_raw(DATA_DIR, "builtin_box")
+    assert "smoothing" not in dict(raw.meta)
+    box = objects.get("box")
+    once = R.human_from_sequence(raw, box)  # the loader's own σ = 2
+    smoothed = smooth_sequence(raw, 3.0)
+    again = R.human_from_sequence(smoothed, box)
+    plain = R.human_from_sequence(smoothed, box, sigma=0.0)
+    for side in ("left", "right"):
+        np.testing.assert_array_equal(again.keypoints[side], plain.keypoints[side])
+        assert np.abs(once.keypoints[side] - again.keypoints[side]).max() > 1e-3  # σ 2 ≠ σ 3: not a no-op
+    assert (once.meta["smoothing_sigma_frames"], again.meta["smoothing_sigma_frames"]) == (2.0, 3.0)
+    with pytest.raises(ValueError, match="meta.smoothing must hold sigma_frames"):
+        R.human_from_sequence(replace(raw, meta={**dict(raw.meta), "smoothing": {"sigma": 2}}), box)

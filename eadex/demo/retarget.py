@@ -51,7 +51,7 @@ from eadex.demo.contacts import (
 from eadex.demo.kinematics import Kinematics
 from eadex.demo.retargeted import RetargetedDemo
 from eadex.demo.skeleton import SkeletonHand, skeletons_of
-from eadex.demo.smooth import smooth_array, smooth_sequence
+from eadex.demo.smooth import smooth_array, smooth_sequence, smoothed_sigma
 from eadex.hands.config import SIDES, HandConfig, Side
 from eadex.math3d import axis_angle_to_quat, mat_to_rpy, quat_mul, quat_normalize, rpy_to_mat
 from eadex.objects.config import ObjectConfig
@@ -386,12 +386,17 @@ def human_from_sequence(
     part meshes. The keypoints come from the skeleton the parameters were fitted with, as the
     sequence records it (:func:`eadex.demo.skeleton.skeletons_of`), or from ``skeleton``. A sequence
     whose ``meta.world_frame`` is not the z-up world is refused (:func:`check_world_frame`; ``where``
-    names it in the error, e.g. its misc.json)."""
+    names it in the error, e.g. its misc.json). A sequence whose ``meta.smoothing`` records a
+    smoothing already (``eadex smooth``, :func:`~eadex.demo.smooth.smooth_sequence`, a capture's
+    own) is not smoothed again: the demo records the σ it was smoothed with."""
     where = where or f"sequence {seq.name!r}"
     check_world_frame(dict(seq.meta), where)
     skels = {"left": skeleton, "right": skeleton} if skeleton else skeletons_of(dict(seq.meta), where)
-    if sigma > 0:
+    already = smoothed_sigma(dict(seq.meta), where)
+    if sigma > 0 and already <= 0:
         seq = smooth_sequence(seq, sigma)
+    else:
+        sigma = already
     kps: dict[str, np.ndarray] = {}
     for side, h in (("left", seq.left), ("right", seq.right)):
         with torch.no_grad():

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -71,6 +72,19 @@ def smooth_track(h: ManoTrack, sigma: float, radius: int | None = None) -> ManoT
     return replace(
         h, rot=smooth_axis_angle(h.rot, sigma, radius), pose=pose, trans=smooth_array(h.trans, sigma, radius)
     )
+
+
+def smoothed_sigma(meta: dict[str, Any], where: str) -> float:
+    """σ (frames) of the smoothing ``meta`` records (``meta["smoothing"]``, as
+    :func:`smooth_sequence` writes it); 0 when it records none. ``where`` names the sequence in
+    the error for a malformed record."""
+    done = meta.get("smoothing")
+    if done is None:
+        return 0.0
+    sigma = done.get("sigma_frames") if isinstance(done, dict) else None
+    if not isinstance(sigma, int | float) or isinstance(sigma, bool) or not np.isfinite(sigma):
+        raise ValueError(f"{where}: meta.smoothing must hold sigma_frames (a number), got {done!r}")
+    return float(sigma)
 
 
 def smooth_sequence(seq: ArcticSequence, sigma: float = 2.0, radius: int | None = None) -> ArcticSequence:
