@@ -74,6 +74,12 @@ def smooth_track(h: ManoTrack, sigma: float, radius: int | None = None) -> ManoT
     )
 
 
+def smoothing_meta(sigma: float, radius: int | None = None) -> dict[str, Any]:
+    """The ``meta["smoothing"]`` record of a smoothing with σ and r (frames; r = ⌈3σ⌉ by default),
+    which :func:`smoothed_sigma` reads."""
+    return {"sigma_frames": float(sigma), "radius_frames": (len(gaussian_kernel(sigma, radius)) - 1) // 2}
+
+
 def smoothed_sigma(meta: dict[str, Any], where: str) -> float:
     """σ (frames) of the smoothing ``meta`` records (``meta["smoothing"]``, as
     :func:`smooth_sequence` writes it); 0 when it records none. ``where`` names the sequence in
@@ -96,7 +102,7 @@ def smooth_sequence(seq: ArcticSequence, sigma: float = 2.0, radius: int | None 
     )
     meta = {
         **dict(seq.meta),
-        "smoothing": {"sigma_frames": float(sigma), "radius_frames": (len(gaussian_kernel(sigma, radius)) - 1) // 2},
+        "smoothing": smoothing_meta(sigma, radius),
     }
     return replace(
         seq,

@@ -47,7 +47,7 @@ from eadex.demo.raycast import OWNER_LEFT, OWNER_RIGHT
 from eadex.demo.retarget import WORLD_FRAME_Z_UP
 from eadex.demo.session import ObjectTrajectory, camera_take_to_world, record_session
 from eadex.demo.skeleton import SkeletonHand
-from eadex.demo.smooth import gaussian_kernel, smooth_track
+from eadex.demo.smooth import smooth_track, smoothing_meta
 from eadex.demo.virtual_camera import VirtualCamera, render_depth
 from eadex.demo.virtual_mediapipe import LandmarkErrors, SimulatedDetections, VirtualDetector, simulate_detections
 
@@ -234,12 +234,11 @@ def capture_sequence(
     raw = replace(raw, name=name or truth.name, obj=truth.obj, camera=cal.static_camera(), meta=meta)
     out = raw
     if p.smooth_sigma > 0:
-        r = (len(gaussian_kernel(p.smooth_sigma)) - 1) // 2
         out = replace(
             raw,
             right=smooth_track(raw.right, p.smooth_sigma),
             left=smooth_track(raw.left, p.smooth_sigma),
-            meta={**meta, "smoothing": {"sigma_frames": float(p.smooth_sigma), "radius_frames": r}},
+            meta={**meta, "smoothing": smoothing_meta(p.smooth_sigma)},
         )
 
     # report: error against the truth over the frames where the true wrist is in the image
