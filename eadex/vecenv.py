@@ -61,9 +61,17 @@ class RolloutStats:
 
 
 class RslRlVecEnv(VecEnv):
-    """rsl-rl view of an EaDexEnv: observation group ``"policy"``, dones = terminated | truncated,
-    ``extras["time_outs"]`` = truncated, ``extras["log"]`` = per-term batch-mean rewards
-    (``Reward/<term>``, logged by rsl-rl's logger)."""
+    """rsl-rl view of an EaDexEnv (rsl-rl's ``VecEnv.step`` contract, field by field):
+
+    * observations: a TensorDict with one group, ``"policy"`` (N, obs_dim) float32, after resets;
+    * rewards (N,) float32; dones (N,) long, 1 where terminated | truncated (the env reset them);
+    * ``extras["time_outs"]`` (N,) bool: truncated (the demo's or the episode's end, not a failure);
+    * ``extras["final_obs"]``, on steps where an env finished: a TensorDict like the observations
+      whose rows of the finished envs hold their last observation before the reset (the other rows
+      are the returned observations, which rsl-rl ignores there). Off-policy learners bootstrap
+      from it; rsl-rl's SAC refuses a step with a done and without it;
+    * ``extras["log"]``: per-term batch-mean rewards (``Reward/<term>``, logged by rsl-rl's logger).
+    """
 
     def __init__(
         self,
@@ -170,7 +178,12 @@ class RslRlVecEnv(VecEnv):
         self.last_info = info
         self._record(info, rew)
         log = {f"Reward/{k}": v.mean() for k, v in info["reward_terms"].items()}
-        extras = {"time_outs": trunc.to(torch.float32), "log": log}
+        extras: dict[str, Any] = {"time_outs": trunc.to(torch.bool), "log": log}
+        fin = info["final"]
+        if fin:
+            final = obs.clone()
+            final[torch.as_tensor(fin["env_ids"], device=obs.device)] = fin["obs"]
+            extras["final_obs"] = self._wrap(final)
         self.step_in_rollout += 1
         if self.num_steps_per_env is not None and self.step_in_rollout == self.num_steps_per_env:
             self.step_in_rollout = 0

@@ -125,3 +125,67 @@ def test_random_episode_lengths_are_refused_and_lengths_follow_the_env(tmp_path)
         rsl_rl_compat.close_writer(runner)
     finally:
         env.close()
+
+
+def test_final_observations_for_off_policy_learners(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """rsl-rl's VecEnv contract: ``time_outs`` is bool and, on a step where envs finished,
+    ``final_obs`` holds their last observation before the reset (rows of the others: the returned
+    ones). rsl-rl's own SAC refuses a done without it; here its OffPolicyRunner trains through
+    several episode ends."""
+    runners = pytest.importorskip("rsl_rl.runners")
+    if not hasattr(runners, "OffPolicyRunner"):
+        pytest.skip("this rsl-rl major has no off-policy runner (SAC came with 6.x)")
+    from eadex.env import EaDexEnv
+    from eadex.task import TaskConfig, hold_demo
+
+    torch.manual_seed(0)
+    cfg = TaskConfig(max_episode_steps=3)
+    env = EaDexEnv("mujoco", "inspire", "box", demo=hold_demo("inspire", frames=20), num_envs=2, config=cfg)
+    try:
+        vec = RslRlVecEnv(env)
+        vec.env.stats.length[1] = 1  # env 1 finishes one step before env 0
+        before = vec.get_observations()["policy"].clone()
+        seen = 0
+        for _ in range(6):
+            obs, _, dones, extras = vec.step(torch.zeros(2, env.action_dim))
+            assert extras["time_outs"].dtype == torch.bool
+            fin = vec.last_info["final"]
+            if not fin:
+                assert "final_obs" not in extras
+                continue
+            seen += 1
+            ids = torch.as_tensor(fin["env_ids"])
+            assert dones[ids].all() and extras["time_outs"][ids].all()
+            final = extras["final_obs"]["policy"]
+            assert torch.equal(final[ids], fin["obs"])
+            assert not torch.equal(final[ids], obs["policy"][ids])  # the reset changed the observation
+            rest = torch.ones(2, dtype=torch.bool)
+            rest[ids] = False
+            assert torch.equal(final[rest], obs["policy"][rest])
+        assert seen >= 3 and not torch.equal(before, obs["policy"])
+
+        sac = {
+            "num_steps_per_env": 4,
+            "save_interval": 1000,
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "algorithm": {
+                "class_name": "rsl_rl.algorithms.SAC",
+                "num_warmup_transitions": 4,
+                "batch_size": 8,
+                "num_updates": 1,
+                "replay_buffer_capacity": 64,
+            },
+            "actor": {
+                "class_name": "rsl_rl.models.MLPModel",
+                "hidden_dims": [16],
+                "distribution_cfg": {"class_name": "rsl_rl.modules.distribution.SquashedGaussianDistribution"},
+            },
+            "critic": {"class_name": "rsl_rl.models.QMLPModel", "hidden_dims": [16]},
+            "logger": "tensorboard",
+        }
+        runner = runners.OffPolicyRunner(RslRlVecEnv(env), sac, log_dir=str(tmp_path), device="cpu")
+        runner.learn(num_learning_iterations=3)  # 12 steps per env: 4 episode ends each
+        assert runner.alg.storage.size == 12 * 2  # every step of both envs was recorded
+        rsl_rl_compat.close_writer(runner)
+    finally:
+        env.close()
