@@ -16,7 +16,7 @@ Spaces: actions ``Box(-1, 1, (action_dim,), float32)`` — one value per actuate
 hands, left hand first (:mod:`eadex.task`: wrist residuals in units of 0.04 m / 0.3 rad, fingers
 residual or absolute); observations ``Box(-obs_clip, obs_clip, (obs_dim,), float32)``
 (``TaskConfig.obs_clip``; joint positions in rad, object position in m relative to the platform
-top centre, quaternions wxyz, scaled velocities, phase in [0, 1]: ``eadex.step_math.StepMath.observe``).
+top centre, quaternions wxyz with w >= 0, scaled velocities, phase in [0, 1]: ``eadex.step_math.StepMath.observe``).
 
 Infos (numpy arrays and Python scalars only). A single env's ``step`` info:
 

@@ -101,7 +101,9 @@ class StepMath:
 
     def observe(self, state: StateTensors, frame: Tensor) -> Tensor:
         """Observations (N, obs_dim) float64 at demo ``frame`` (N,): actuated q, 0.1·q̇, reference
-        − q, object position from the platform top centre, wxyz, angle, scaled velocities, the
+        − q, object position from the platform top centre, wxyz (sign made w >= 0: q and −q are
+        the same orientation, and engines pick either — PyBullet's flips when MuJoCo's w crosses 0
+        — so one pose gives one observation on every backend), angle, scaled velocities, the
         demo's next object position and angle minus the object's, and the phase in [0, 1];
         clipped to ± ``obs_clip``."""
         last = self.ref.last_frame
@@ -109,13 +111,15 @@ class StepMath:
         q = state.hand_qpos[:, self.act_cols]
         qd = state.hand_qvel[:, self.act_cols]
         tpos, _, tang = self.ref.object(nxt)
+        quat = state.object_quat
+        quat = torch.where(quat[:, :1] < 0, -quat, quat)
         obs = torch.cat(
             [
                 q,
                 0.1 * qd,
                 self.ref.hand(nxt) - q,
                 state.object_pos - self.origin,
-                state.object_quat,
+                quat,
                 state.object_angle[:, None],
                 0.5 * state.object_linvel,
                 0.2 * state.object_angvel,

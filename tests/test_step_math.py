@@ -90,3 +90,23 @@ def test_step_math_rejects_a_non_positive_joint_range() -> None:
             )
     finally:
         env.close()
+
+
+def test_observation_does_not_depend_on_the_quaternion_sign() -> None:
+    """q and −q are one orientation and engines return either (PyBullet's sign flips where
+    MuJoCo's w crosses 0): the observation of a state is the same for both, with w >= 0."""
+    from dataclasses import replace
+
+    env = EaDexEnv(backend="mujoco", hand="inspire", object="box", num_envs=2, seed=1)
+    try:
+        env.reset(seed=3)
+        state = env.view.state()
+        half_turn = torch.tensor([[0.01, 0.0, 0.0, 1.0], [-0.3, 0.1, 0.0, 0.95]], dtype=torch.float64)
+        half_turn = half_turn / half_turn.norm(dim=1, keepdim=True)  # near a half turn, either side
+        states = [replace(state, object_quat=q) for q in (half_turn, -half_turn)]
+        plus, minus = (env.math.observe(s, env.frame) for s in states)
+        assert torch.equal(plus, minus)
+        at = 3 * env.action_dim + 3  # after q, 0.1·q̇, reference − q and the object position
+        assert torch.allclose(plus[:, at : at + 4], half_turn * half_turn[:, :1].sign())
+    finally:
+        env.close()
