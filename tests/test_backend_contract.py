@@ -588,6 +588,16 @@ def test_misuse_errors(make: Maker) -> None:
     bad.object_quat = bad.object_quat[:, :3]
     with pytest.raises(ValueError, match="object_quat"):
         b.set_state(bad)
+    # every backend refuses what it could not hand back as written: non-finite values, non-unit
+    # quaternions (MuJoCo read both back as given; SAPIEN posed the links with the raw quaternion)
+    before = b.get_state()
+    for field, value in (("hand_qvel", np.nan), ("object_angvel", np.inf), ("object_quat", 2.0)):
+        wrong = before.copy()
+        getattr(wrong, field)[1] = value * getattr(wrong, field)[1] if field == "object_quat" else value
+        with pytest.raises(ValueError, match=f"state.{field}"):
+            b.set_state(wrong)
+    after = b.get_state()
+    assert all(np.array_equal(getattr(before, f), getattr(after, f)) for f in vars(before)), "refused, yet written"
     with pytest.raises(KeyError, match="no_such_link"):
         b.link_poses(["right/no_such_link"])
     with pytest.raises(ValueError, match="assist target quat"):

@@ -243,9 +243,8 @@ def test_start_frames_stay_inside_a_demo_shorter_than_the_episode_cap() -> None:
 def test_blown_up_env_is_detected_reset_and_not_propagated() -> None:
     env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro"), num_envs=3)
     env.reset()
-    st = env.sim.get_state()
-    st.hand_qvel[1, 7] = np.nan  # env 1 blows up
-    env.sim.set_state(st)
+    # env 1 blows up (written into its MjData: set_state refuses non-finite states)
+    env.sim.mj_data(1).qvel[env.sim.scene_index.hand_dof_adr[7]] = np.nan  # type: ignore[attr-defined]
     obs, rew, term, trunc, info = env.step(np.zeros((3, env.action_dim)))
     assert info["diverged"].tolist() == [False, True, False]
     assert bool(term[1]) and not term[0] and not term[2]

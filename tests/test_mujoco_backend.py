@@ -236,9 +236,7 @@ def test_divergence_flags_only_the_bad_env(tiny_spec: SceneSpec) -> None:
     """A NaN (or a velocity above MAX_QVEL) in one env flags that env only; set_state clears it."""
     b = MujocoBackend(tiny_spec, 3)
     good = b.get_state()
-    bad = good.select(np.array([1]))
-    bad.hand_qvel[0, 3] = np.nan
-    b.set_state(bad, env_ids=np.array([1]))
+    b.mj_data(1).qvel[b.scene_index.hand_dof_adr[3]] = np.nan  # set_state refuses non-finite states
     np.testing.assert_array_equal(b.step(), [False, True, False])
     after = b.get_state()
     assert not np.isfinite(after.hand_qvel[1]).all(), "the diverged env keeps its garbage"

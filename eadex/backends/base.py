@@ -204,7 +204,9 @@ class SimBackend(Protocol):
         depends on the state written and the actions only: a run resumed from a checkpoint steps
         as the run that wrote it (``Trainer.save`` writes its state back for that reason). So
         ``set_state(get_state())`` is not a no-op for a rollout in progress; ``get_state`` after
-        ``set_state`` returns the written numbers exactly (:class:`SimState`)."""
+        ``set_state`` returns the written numbers exactly (:class:`SimState`). A non-finite value,
+        or an object quaternion farther than the backend's ``STATE_QUAT_TOL`` from unit norm, is a
+        ``ValueError`` naming the field, and nothing is written."""
         ...
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:

@@ -71,6 +71,10 @@ def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 class MujocoBackend(Lifecycle, AssistMixin):
     """Batched MuJoCo scene for one :class:`SceneSpec` (see module docstring)."""
 
+    #: how far from unit norm a ``set_state`` object quaternion may be (MuJoCo normalises one only
+    #: when it integrates, so ``get_state`` would hand a non-unit quaternion back as written)
+    STATE_QUAT_TOL = 1e-6
+
     def __init__(self, spec: SceneSpec, num_envs: int = 1, num_threads: int | None = None) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -152,7 +156,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
         k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j)
+        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         local = _rotate(quat_conj(quat), av)

@@ -151,6 +151,10 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
         cuda_graph: on a CUDA device, replay ``step`` as a captured CUDA graph.
     """
 
+    #: how far from unit norm a ``set_state`` object quaternion may be (float32 worlds: their own
+    #: ``get_state`` quaternions are unit to a few 1e-7)
+    STATE_QUAT_TOL = 1e-5
+
     def __init__(
         self,
         spec: SceneSpec,
@@ -302,7 +306,7 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
         self._check_open()
         ids, idt = self._ids(env_ids)
         k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j)
+        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
         if k == 0:
             return
         b = self._b

@@ -459,12 +459,14 @@ class SapienBackend(Lifecycle, AssistMixin):
 
     def _written_fk(self, ids: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Link poses (K, L, 3), (K, L, 4) of envs ``ids``' written (not yet stepped) states, in
-        float64 from their own numbers (each object's root exactly as written), in one batched pass."""
+        float64 from their own numbers (each object's root as written, its quaternion made unit), in one
+        batched pass."""
         pos, quat, q = [], [], []
         for i in ids:
             env, w = self._envs[i], self._envs[i].written
             assert w is not None
-            roots = [pose64(art.get_root_pose()) for art in env.hands] + [(w.object_pos[0], w.object_quat[0])]
+            oq = w.object_quat[0] / np.linalg.norm(w.object_quat[0])  # unit within STATE_QUAT_TOL: made unit
+            roots = [pose64(art.get_root_pose()) for art in env.hands] + [(w.object_pos[0], oq)]
             pos.append(np.stack([p for p, _ in roots]))
             quat.append(np.stack([r for _, r in roots]))
             qs = []
