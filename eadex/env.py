@@ -162,7 +162,9 @@ class EaDexEnv:
         if not np.array_equal(clipped, demo.qpos):  # a reference outside the joint limits is unreachable
             demo = replace(demo, qpos=clipped, meta={**demo.meta, "clipped_to_limits": True})
         self.demo = demo
-        self.max_episode_steps = int(self.cfg.max_episode_steps or (demo.num_frames - 1))
+        # an episode ends at the demo's last frame whatever the cap: a longer cap would be a length no
+        # episode reaches (the curriculum's decay waits for lengths near it, the reward sums divide by it)
+        self.max_episode_steps = int(min(self.cfg.max_episode_steps or demo.num_frames, demo.num_frames - 1))
         if self.max_episode_steps < 1:
             raise ValueError(f"demo {demo.name!r} is too short: {demo.num_frames} frames at {demo.fps} Hz")
 
@@ -322,7 +324,7 @@ class EaDexEnv:
             return
         if frames is not None:
             frames = np.asarray(frames, dtype=np.int64)
-        elif self.cfg.random_start:  # the demo's first half (not the cap's: a cap may exceed the demo)
+        elif self.cfg.random_start:  # the demo's first half (not the cap's, which may be shorter)
             hi = max(1, self.ref.last_frame // 2)
             frames = self.rng.integers(0, hi, size=len(env_ids))
         else:

@@ -62,7 +62,8 @@ class TaskConfig:
         wrist_pos_scale / wrist_rot_scale: residual wrist action scales (m, rad).
         finger_action: ``"residual"`` or ``"absolute"`` finger actions (module docstring).
         finger_residual_scale: residual finger step per unit action, as a fraction of the range.
-        max_episode_steps: episode length cap in control steps (None = the demo's length).
+        max_episode_steps: episode length cap in control steps (None = the demo's length; a cap
+            longer than the demo is the demo's length: every episode ends at its last frame).
         success_angle: articulation angle (rad) the lid must exceed at the end.
         platform_z_tol: how far (m) the object's bottom may sink below the platform top before
             it counts as off the platform (its xy must stay over the footprint).

@@ -225,17 +225,31 @@ def test_staggered_reset_puts_envs_out_of_phase() -> None:
 
 
 def test_start_frames_stay_inside_a_demo_shorter_than_the_episode_cap() -> None:
-    """``max_episode_steps`` is a cap and may exceed the demo (the episode then ends at the demo's
-    end): staggered and random start frames are drawn from the demo, never past its last frame."""
+    """``max_episode_steps`` is a cap and may exceed the demo: the env's episode length is then the
+    demo's (what its episodes reach: the curriculum waits for lengths near it, and the reward sums
+    divide by it), and staggered and random start frames are drawn from the demo, never past its
+    last frame."""
     task = TaskConfig(max_episode_steps=500, random_start=True)
     env = EaDexEnv("mujoco", "allegro", "box", demo=hold_demo("allegro", frames=30), num_envs=8, seed=4, config=task)
     try:
         last = env.ref.last_frame
+        assert env.max_episode_steps == last == env.demo.num_frames - 1
         env.reset_staggered()
         assert 0 <= env.frame.min() and env.frame.max() < last and len(set(env.frame.tolist())) > 1
         env.reset()
         assert env.frame.max() < max(1, last // 2)  # the demo's first half
         env.step(np.zeros((8, env.action_dim)))
+    finally:
+        env.close()
+    env = EaDexEnv(
+        "mujoco", "allegro", "box", demo=hold_demo("allegro", frames=30), config=TaskConfig(max_episode_steps=500)
+    )
+    try:
+        env.reset()
+        for t in range(env.max_episode_steps):
+            *_, trunc, info = env.step(np.zeros((1, env.action_dim)))
+            assert bool(trunc[0]) == (t == env.max_episode_steps - 1)
+        assert info["final"]["length"].tolist() == [env.max_episode_steps]  # the length episodes reach
     finally:
         env.close()
 
