@@ -150,6 +150,10 @@ def test_exp_decay_reaches_zero_and_hard_stop() -> None:
     g = run(cur2, range(0, 5), rewards={**GOOD, "task": 0.0})
     assert g[3]["kp"] == 1000.0 and g[4] == {"kp": 0.0, "kv": 0.0, "fr": 0.0}
     assert np.all(cur2.current().kp == 0.0) and cur2.history[-1]["kind"] == "hard_stop"
+    # the hard stop zeroes the decayed gains only (the source's loop over decay_terms, L393–401)
+    cur3 = ObjectCurriculum(replace(FAST, zero_epoch=3, gain_mode="kp"), num_envs=2, max_episode_length=MAX_LEN)
+    g = run(cur3, range(0, 5), rewards={**GOOD, "task": 0.0})
+    assert g[4]["kp"] == 0.0 and g[4]["kv"] == g[3]["kv"] > 0 and g[4]["fr"] == g[3]["fr"] > 0
 
 
 def test_progress_records_and_length_ema() -> None:

@@ -28,11 +28,12 @@ upper and a lower bound (upper ×= ``upper_ratios``; lower ×= ``lower_ratios`` 
 = upper · ``lower_ratios`` ("slow"); zeroed like "exp", the lower bound alone when its kp < 0.1;
 L262–290) and samples every env's gains per DoF uniformly between them (L315–337); ``"fixed"``
 decays every ``interval`` epochs after the wait (L136–183). After a change the windows are
-cleared (L425–437). Past ``zero_epoch`` every gain is zero (L393–401).
+cleared (L425–437). Past ``zero_epoch`` every decayed gain (``decay_terms``) is zero (L393–401);
+with a ``gain_mode`` that decays kp only, kv and fr keep their values, as in the source.
 
 Where this differs from the source (each on purpose):
 
-* The hard stop past ``zero_epoch`` sets the gains to zero and **returns them**; the source
+* The hard stop past ``zero_epoch`` sets the decayed gains to zero and **returns them**; the source
   zeroes its bookkeeping but returns before ``reset_object_gains``, so its simulator kept the old
   gains (L393–401 vs L425–428).
 * A dial-back needs a previous decay to return to; the source would index an empty history
@@ -93,7 +94,7 @@ class CurriculumConfig:
         seed: seed of the per-env gain sampling. rew_thresholds: window-mean reward per key (task,
             imi, con, bc) that every decay needs. resample_every_epoch: resample the gains every n
             epochs (-1: only on a change). skip_grad: ignore the reward-gradient condition.
-        zero_epoch: past this epoch every gain is zero (the hard stop).
+        zero_epoch: past this epoch every decayed gain (``decay_terms``) is zero (the hard stop).
         dialback_ep_len: below this window-mean episode length a change dials the gains back.
         dialback_min_epochs: epochs since the last change a dial-back needs.
         dialback_ratios: factors on the gains before the last decay at a dial-back.
