@@ -32,11 +32,23 @@ _TRUSTED: set[FileKey] = set()
 
 @dataclass(frozen=True)
 class PlatformSpec:
-    """The static platform the object stands on (paper §4.1: 0.2 × 0.2 × 0.1 m)."""
+    """The static platform the object stands on (paper §4.1: 0.2 × 0.2 × 0.1 m).
+
+    ``size`` (m, x y z), ``center_xy`` (m, world). ``friction``: the platform's sliding friction
+    coefficient (every other shape has 1.0). MuJoCo's platform contacts use it as is (geom
+    priority); Bullet multiplies the pair's, so it is the contact's too. PhysX (SAPIEN) does not
+    give it as is: measured with the slide of test_cross_backend (gravity tilted 39°), a platform
+    material of 0.05 gives an effective 0.63 and 0.2 gives 0.72, and from 0.4 the object sticks
+    like 1.0, so a friction below 1 holds only approximately there. Every built-in task uses the
+    default 1.0, where all three agree."""
 
     size: tuple[float, float, float] = (0.2, 0.2, 0.1)
     center_xy: tuple[float, float] = (0.0, 0.0)
     friction: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.friction) and self.friction > 0):
+            raise ValueError(f"PlatformSpec.friction: a finite coefficient > 0 expected, got {self.friction!r}")
 
     @property
     def top_z(self) -> float:

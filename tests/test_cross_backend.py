@@ -5,6 +5,9 @@
 * PD step responses (10-90 % rise time) of a finger, a wrist rotation and a wrist translation
   joint within 20 % of MuJoCo's;
 * the settled resting pose of each object on the platform within 2 mm / 0.01 rad of MuJoCo's;
+* the platform's friction coefficient is the one its contacts use: the box slides on a platform of
+  friction 0.6 under a tilted gravity at the Coulomb acceleration (MuJoCo, Bullet, MuJoCo Warp;
+  PhysX combines the pair its own way, documented at PlatformSpec);
 * contact attribution of a static press (both index fingertips on the box lid, each hand): the
   pairs with a clearly non-zero normal force are the same on every backend.
 
@@ -28,7 +31,7 @@ from eadex.backends import backend_class
 from eadex.backends.base import SimBackend, SimState
 from eadex.hands.config import HandConfig
 from eadex.math3d import mat_to_quat, quat_angle, transform_points
-from eadex.scene import SceneSpec
+from eadex.scene import PlatformSpec, SceneSpec
 
 BACKENDS = ("mujoco", "pybullet", "sapien", "mujoco_warp")
 HANDS = ("allegro", "inspire", "xhand")
@@ -304,6 +307,35 @@ def test_resting_pose_matches_mujoco(backend_name: str, obj: str) -> None:
     assert np.linalg.norm(dp) <= REST_POS_TOL, f"rest position differs from MuJoCo's by {dp} m"
     assert dq <= REST_ROT_TOL, f"rest orientation differs from MuJoCo's by {dq} rad"
     assert abs(da) <= REST_ANGLE_TOL, f"rest hinge angle differs from MuJoCo's by {da} rad"
+
+
+SLIDE_MU = 0.6  # platform friction, below the other shapes' 1.0
+SLIDE_GRAVITY = (8.0, 0.0, -9.81)  # m/s²: tan = 0.82 > 0.6 slides; 1.0 would stick
+SLIDE_STEPS = 15
+SLIDE_REL_TOL = 0.10  # measured effective coefficient vs SLIDE_MU
+SLIDE_BACKENDS = ("mujoco", "pybullet", "mujoco_warp")
+
+
+@pytest.mark.parametrize("name", SLIDE_BACKENDS)
+def test_platform_friction_is_the_contacts_coefficient(name: str) -> None:
+    """A box on a wide platform of friction 0.6 under gravity (8, 0, -9.81) m/s²: its x velocity
+    after ``SLIDE_STEPS`` control steps gives an effective coefficient within 10 % of 0.6 (MuJoCo
+    combining the pair by the max would make it stick)."""
+    require_backend(name)
+    spec = scene(
+        "allegro", "box", gravity=SLIDE_GRAVITY, platform=PlatformSpec(size=(0.6, 0.6, 0.1), friction=SLIDE_MU)
+    )
+    b = build(name, spec)
+    try:
+        hands_away(b)
+        run(b, SLIDE_STEPS)
+        v = float(b.get_state().object_linvel[0, 0])
+    finally:
+        b.close()
+    t = SLIDE_STEPS * spec.control_dt
+    mu = (SLIDE_GRAVITY[0] - v / t) / -SLIDE_GRAVITY[2]
+    print(f"{name}: x velocity {v:.3f} m/s after {t:.3f} s -> effective friction {mu:.3f}")
+    assert abs(mu - SLIDE_MU) <= SLIDE_REL_TOL * SLIDE_MU, f"effective platform friction {mu:.3f}, expected {SLIDE_MU}"
 
 
 # ---------------------------------------------------------------------------------- 4. contacts

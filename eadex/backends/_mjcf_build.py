@@ -43,7 +43,9 @@ Choices (documented so the other backends can match them):
   Parent/child pairs are filtered by MuJoCo as usual. Hands always collide with each other.
 * Gravity compensation ``body.gravcomp = spec.gravity_compensation`` on every hand body.
 * Friction: hands, object and ground sliding 1.0 (torsional 0.005, rolling 1e-4, MuJoCo
-  defaults); platform ``spec.platform.friction``; MuJoCo combines a pair with the max.
+  defaults); platform ``spec.platform.friction``, which its contacts use whatever the other
+  geom's (geom priority 1; MuJoCo would combine a pair of equal priority with the max, and a
+  platform friction below 1 would do nothing).
   Contacts with the ground plane are simulated but not reported (no ContactReport column).
 """
 
@@ -207,6 +209,7 @@ def build_scene(spec: SceneSpec) -> BuiltScene:
         size=[p.size[0] / 2, p.size[1] / 2, p.size[2] / 2],
         pos=[p.center_xy[0], p.center_xy[1], p.size[2] / 2],
         friction=[p.friction, 0.005, 0.0001],
+        priority=1,  # its contacts take its friction (PlatformSpec.friction), not the pair's max
     )
 
     for hand in spec.hands:

@@ -48,7 +48,7 @@ Choices (matched to the MuJoCo backend, see ``_mjcf_build``):
   COMs mapped through the Jacobians), not clipped.
 * Bullet's defaults that MuJoCo lacks are switched off: linear/angular damping 0.04 → 0, sleeping,
   joint velocity clamp 100 → 1e4. Friction: hands, object, ground 1.0, platform
-  ``spec.platform.friction`` (Bullet multiplies the pair's coefficients; MuJoCo takes the max).
+  ``spec.platform.friction`` (Bullet multiplies the pair's coefficients; MuJoCo uses the platform's by geom priority).
 * Frames: PyBullet's base pose and velocity are those of the base link's inertial (COM) frame,
   and ``getLinkState``'s link-frame output is single precision; every pose here is computed in
   double precision from the COM frames and the links' local inertial frames. Quaternions are

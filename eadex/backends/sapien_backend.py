@@ -20,8 +20,8 @@ Each scene holds: a ground plane (z = 0, collision only), the platform (static b
 PhysX PGS (TGS reports a spurious joint velocity on a drive holding a static load), timestep
 ``spec.timestep``, ``SOLVER_ITERATIONS`` per articulation, sleeping off, joint friction and link
 damping 0 (SAPIEN defaults 0.05), link speed caps raised, friction ``FRICTION`` on hands, object
-and ground and ``spec.platform.friction`` on the platform (PhysX averages a pair), restitution 0,
-SAPIEN's default contact offset (1 cm) and rest offset (0).
+and ground and ``spec.platform.friction`` on the platform (PhysX does not use it as is below 1:
+PlatformSpec), restitution 0, SAPIEN's default contact offset (1 cm) and rest offset (0).
 
 Drives: PhysX articulation drives in ``force`` mode, ``set_drive_properties(kp, kv,
 force_limit)`` with the config's gains: force = kp (q* - q) - kv q' in N or N·m (tests: static
