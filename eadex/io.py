@@ -12,6 +12,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool = True) -> Path:
     """Call ``write(f)`` on a temp file in the target's folder, fsync, rename over ``path``, then
@@ -126,3 +128,15 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         raise ValueError(f"{p}: not valid JSON ({e})") from e
     except RecursionError:
         raise ValueError(f"{p}: not valid JSON (nested too deeply)") from None
+
+
+def finite_floats(value: Any, n: int, field: str) -> np.ndarray:
+    """``value`` (read from a file) as ``n`` finite float64 numbers, or a ValueError naming ``field``
+    (give it with its file: ``"cam.json: quat_wxyz"``) and what was expected."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = np.full(0, np.nan)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{field}: expected {n} finite numbers, got {value!r}")
+    return a

@@ -48,7 +48,7 @@ from tensordict import TensorDict
 
 from eadex import config_args, rsl_rl_compat
 from eadex.backends.base import AssistGains
-from eadex.checkpoints import CheckpointError, CheckpointStore, set_torch_rng_state, torch_rng_state
+from eadex.checkpoints import CheckpointError, CheckpointStore, Found, set_torch_rng_state, torch_rng_state
 from eadex.cores import usable_cores
 from eadex.env import EaDexEnv
 from eadex.io import atomic_write_text
@@ -170,7 +170,9 @@ class Trainer:
     value) are laid on the run's annealing schedule after it is resolved (calibrated when
     ``cfg.annealing`` is None; no calibration is needed when they disable annealing or set both
     ``tau_k`` and ``t_stable``). ``resume=True`` continues from the newest valid checkpoint
-    (damaged newer ones are skipped and listed in :attr:`resume_note`): PPO state, annealer,
+    (damaged newer ones are skipped and listed in :attr:`resume_note`; a
+    :class:`~eadex.checkpoints.Found` instead of True is that search already done, as ``eadex train
+    --resume`` does to read the run's config and the state from one file read): PPO state, annealer,
     counters, RNG states, the env's episodes (simulator state, demo frames, episode statistics)
     and the observations the policy acts on next, the curriculum (its gains re-applied to the
     env), with ``metrics.jsonl`` cut back to it, so the resumed run continues the original one exactly.
@@ -180,7 +182,7 @@ class Trainer:
         self,
         cfg: TrainConfig,
         run_dir: str | Path,
-        resume: bool = False,
+        resume: bool | Found = False,
         overwrite: bool = False,
         annealing_overrides: Mapping[str, Any] | None = None,
     ) -> None:
@@ -196,9 +198,9 @@ class Trainer:
         self.ckpt_dir = self.run_dir / "checkpoints"
         self.store = CheckpointStore(self.ckpt_dir, keep=cfg.keep_checkpoints)
         found = None
-        if resume:
+        if resume is not False:
             self.store.clean_stale()
-            found = self.store.newest_valid()
+            found = resume if isinstance(resume, Found) else self.store.newest_valid()
             if found.state is None:
                 why = "; ".join(r for _, r in found.skipped) or "no checkpoint files"
                 raise FileNotFoundError(

@@ -24,6 +24,7 @@ from eadex.rewards.curriculum import CurriculumConfig
 from eadex.task import TaskConfig
 
 if TYPE_CHECKING:
+    from eadex.checkpoints import Found
     from eadex.env import EaDexEnv, Mode
 
 #: rsl-rl's activation names (``rsl_rl.utils.resolve_nn_activation``)
@@ -452,14 +453,19 @@ def resume_mismatch(saved: Any, cfg: TrainConfig) -> list[str]:
     return sorted(out)
 
 
-def resumed_run_config(run_dir: str | Path) -> TrainConfig:
+def resumed_run_config(run_dir: str | Path, found: Found | None = None) -> TrainConfig:
     """The config a plain resume of ``run_dir`` continues: its ``config.json`` (written when the
     run started), with ``iterations`` the larger of its own and that of the newest valid
-    checkpoint (a resume that extended the budget recorded it in its checkpoints only)."""
+    checkpoint (a resume that extended the budget recorded it in its checkpoints only). ``found``:
+    that checkpoint, already loaded (``CheckpointStore.newest_valid()``; read here when None), which
+    a caller then hands to ``Trainer(resume=found)`` so the run resumes from the checkpoint whose
+    config it took, read once."""
     from eadex.checkpoints import CheckpointStore
 
     cfg = load_run_config(run_dir)
-    saved = (CheckpointStore(Path(run_dir) / "checkpoints").newest_valid().state or {}).get("config")
+    if found is None:
+        found = CheckpointStore(Path(run_dir) / "checkpoints").newest_valid()
+    saved = (found.state or {}).get("config")
     extended = saved.get("iterations") if isinstance(saved, dict) else None
     if isinstance(extended, int) and not isinstance(extended, bool) and extended > cfg.iterations:
         cfg = replace(cfg, iterations=extended)

@@ -242,7 +242,7 @@ def test_capture_needs_a_valid_camera_pose(tmp_path: Path, capsys: pytest.Captur
     assert "--camera-pose: quat_wxyz [0.5, 0.0, 0.0, 0.0] is not a unit quaternion" in capsys.readouterr().err
     (tmp_path / "cam.json").write_text(json.dumps({"position_m": [0, 0, 1], "quat_wxyz": [1, 0, 0]}))
     assert main([*base, "--camera-pose-file", str(tmp_path / "cam.json")]) == 1
-    assert "cam.json: quat_wxyz must be 4 finite numbers" in capsys.readouterr().err
+    assert "cam.json: quat_wxyz: expected 4 finite numbers" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

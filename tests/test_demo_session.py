@@ -170,7 +170,7 @@ def test_camera_pose_is_validated(tmp_path: Path) -> None:
         CameraPose.from_values([0.1, 0.2, 0.3])
     f = tmp_path / "cam.json"
     f.write_text('{"position_m": [0, 0, "a"], "quat_wxyz": [1, 0, 0, 0]}')
-    with pytest.raises(ValueError, match=r"cam\.json: position_m must be 3"):
+    with pytest.raises(ValueError, match=r"cam\.json: position_m: expected 3 finite numbers"):
         CameraPose.from_json(f)
     f.write_text('{"position_m": [0, 0, 1]}')
     with pytest.raises(ValueError, match="missing field 'quat_wxyz'"):

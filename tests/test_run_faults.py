@@ -12,9 +12,11 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from eadex import checkpoints
 from eadex.checkpoints import CheckpointError, CheckpointStore, load_checkpoint
 from eadex.cli import main
 from eadex.evaluate import evaluate_run
@@ -157,8 +159,13 @@ def test_a_checkpoint_of_another_config_is_refused(finished_run: tuple[TrainConf
 
 
 def test_a_plain_resume_keeps_the_budget_a_resume_extended(
-    finished_run: tuple[TrainConfig, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    finished_run: tuple[TrainConfig, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
+    """... and ``eadex train --resume`` reads the checkpoint it resumes from once, for the config
+    and the state both."""
     cfg, run = finished_run
     ext = tmp_path / "ext"
     shutil.copytree(run, ext)
@@ -171,8 +178,17 @@ def test_a_plain_resume_keeps_the_budget_a_resume_extended(
     for p in (ext / "checkpoints").glob("ckpt_000005.pt*"):  # it died after iteration 4 of its 5
         p.unlink()
     assert resumed_run_config(ext).iterations == 5
+    reads: list[str] = []
+    real_load = checkpoints.load_checkpoint
+
+    def counting_load(path: str | Path) -> dict[str, Any]:
+        reads.append(Path(path).name)
+        return real_load(path)
+
+    monkeypatch.setattr(checkpoints, "load_checkpoint", counting_load)
     assert main(["train", "--resume", str(ext), "--eval-episodes", "2"]) == 0
     assert [m["epoch"] for m in read_metrics(ext)] == [0, 1, 2, 3, 4]
+    assert reads.count("ckpt_000004.pt") == 1, reads
 
 
 def test_a_checkpoint_field_of_the_wrong_type_names_the_file(

@@ -202,7 +202,10 @@ def train_config_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any
     return build(TrainConfig, data, "config"), ann
 
 
-def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
+def _resumed_config(args: argparse.Namespace, run_dir: Path) -> tuple[Any, Any]:
+    """The config ``--resume run_dir`` continues (with the allowed overrides) and the checkpoint it
+    resumes from, read once (:class:`eadex.checkpoints.Found`)."""
+    from eadex.checkpoints import CheckpointStore
     from eadex.config_args import build, flag_name, flatten, overrides
     from eadex.train import TrainConfig, to_jsonable
     from eadex.train_config import RESUMABLE, resumed_run_config
@@ -217,8 +220,9 @@ def _resumed_config(args: argparse.Namespace, run_dir: Path) -> Any:
             f"--resume continues {run_dir} with its own config: {', '.join(bad)} would change it "
             f"(start a new run from it instead: --config {run_dir / 'config.json'} {' '.join(bad)} ...)"
         )
-    cfg = resumed_run_config(run_dir)  # with the budget a resume extended, unless --iterations says
-    return build(TrainConfig, {**to_jsonable(cfg), **over}, "config")
+    found = CheckpointStore(run_dir / "checkpoints").newest_valid()
+    cfg = resumed_run_config(run_dir, found)  # with the budget a resume extended, unless --iterations says
+    return build(TrainConfig, {**to_jsonable(cfg), **over}, "config"), found
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -229,8 +233,8 @@ def _train(args: argparse.Namespace) -> int:
     try:
         if args.resume:
             run_dir = Path(args.resume)
-            cfg = _resumed_config(args, run_dir)
-            trainer = Trainer(cfg, run_dir, resume=True)
+            cfg, found = _resumed_config(args, run_dir)
+            trainer = Trainer(cfg, run_dir, resume=found)
             print(trainer.resume_note)
         else:
             cfg, ann = train_config_from_args(args)

@@ -43,25 +43,15 @@ from eadex.demo.lift import lift_hand
 from eadex.demo.retarget import WORLD_FRAME_Z_UP
 from eadex.demo.skeleton import model_meta
 from eadex.demo.virtual_camera import VirtualCamera
-from eadex.io import atomic_write_bytes, read_json
+from eadex.io import atomic_write_bytes, finite_floats, read_json
 
 SIDES = ("right", "left")
 CAMERA_WORLD_FRAME = "camera (x right, y down, z forward)"
 
 
-def _finite_vector(x: Any, n: int, field: str, where: str) -> np.ndarray:
-    try:
-        v = np.asarray(x, np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: {field} must be {n} numbers, got {x!r}") from None
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{where}: {field} must be {n} finite numbers, got {np.asarray(x).tolist()!r}")
-    return v
-
-
 def _checked_pose(position: Any, quat: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
-    pos = _finite_vector(position, 3, "position_m", where)
-    q = _finite_vector(quat, 4, "quat_wxyz", where)
+    pos = finite_floats(position, 3, f"{where}: position_m")
+    q = finite_floats(quat, 4, f"{where}: quat_wxyz")
     norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > 0.01:
         raise ValueError(

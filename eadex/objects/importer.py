@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from eadex.io import atomic_write_text, read_json, staged_folder, swap_in
+from eadex.io import atomic_write_text, finite_floats, read_json, staged_folder, swap_in
 from eadex.objects.config import PARTS, ObjectConfig
 from eadex.objects.decompose import CoacdParams, decompose, hull_volume, obj_text
 from eadex.objects.urdf import HingeSpec, LinkSpec, inertial_from_mesh, urdf_mesh_files, write_urdf
@@ -75,23 +75,12 @@ class ObjectMeta:
 
 
 # ---------------------------------------------------------------- validation
-def _floats(v: Any, field: str, n: int) -> np.ndarray:
-    """``v`` as ``n`` finite floats, or ValueError naming ``field``."""
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        a = np.full(0, np.nan)
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{field}: expected {n} finite numbers, got {v!r}")
-    return a
-
-
 def _vec3(v: Sequence[float] | np.ndarray, field: str) -> np.ndarray:
-    return _floats(v, field, 3)
+    return finite_floats(v, 3, field)
 
 
 def _pair(v: Sequence[float], field: str) -> tuple[float, float]:
-    a = _floats(v, field, 2)
+    a = finite_floats(v, 2, field)
     return float(a[0]), float(a[1])
 
 
