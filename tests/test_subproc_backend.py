@@ -416,3 +416,62 @@ def test_a_build_error_in_the_template_is_raised_with_its_type() -> None:
     require_backend("pybullet")
     with pytest.raises(TypeError, match="bogus"):
         SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2, fork=True, bogus=1)
+
+
+def test_reads_after_a_step_come_with_the_next_step_and_equal_calls() -> None:
+    """Read-ahead: the reads made after a step are asked for with the next step (one message per
+    worker), answered from those replies with the values a call gives (bit-identical to one
+    process), anew after the caller changed a returned array, and a call again once
+    ``set_state`` changed the state."""
+    require_backend("pybullet")
+    spec = scene()
+    one = backend_class("pybullet")(spec, 4)
+    split = SubprocBackend(backend_class("pybullet"), spec, 4, workers=2)
+    sent: list[str] = []
+    send = split._send
+
+    def counting_send(w: int, method: str, args: tuple[Any, ...]) -> None:
+        sent.append(method)
+        send(w, method, args)
+
+    split._send = counting_send  # type: ignore[method-assign]
+    names = ("object/top", split.hand_link_names[5])
+    rng = np.random.default_rng(5)
+    lim = one.actuated_limits
+
+    def reads(sim: SimBackend) -> list[np.ndarray]:
+        c = sim.contacts(("object/bottom", "object/top"))
+        return [*sim.link_poses(names), c.force, c.position, *vars(sim.get_state()).values()]
+
+    try:
+        for k in range(6):
+            targets = rng.uniform(lim[:, 0], lim[:, 1], size=(4, len(lim)))
+            for sim in (one, split):
+                sim.set_joint_targets(targets)
+            sent.clear()
+            np.testing.assert_array_equal(one.step(), split.step())
+            got, want = reads(split), reads(one)
+            for x, y in zip(got, want, strict=True):
+                np.testing.assert_array_equal(x, y)
+            # the first step has nothing to read ahead; from the second on the reads cost no message
+            assert sent == (
+                [m for m in ("step", "contacts", "link_poses", "get_state") for _ in range(2)]
+                if k == 0
+                else ["__step_then__"] * 2
+            )
+        got[0][:] = np.nan  # a caller's change to a returned array reaches no later read
+        np.testing.assert_array_equal(split.link_poses(names)[0], one.link_poses(names)[0])
+        state = one.get_state().select(np.array([0, 1]))
+        state.object_pos[:, 2] += 0.01
+        for sim in (one, split):
+            sim.set_state(state, np.array([3, 2]))
+        sent.clear()
+        np.testing.assert_array_equal(split.get_state().object_pos, one.get_state().object_pos)
+        assert sent == ["get_state"] * 2  # a call: what was read ahead is of the state before the write
+        split.read_ahead = False
+        sent.clear()
+        split.step()
+        assert sent == ["step"] * 2
+    finally:
+        one.close()
+        split.close()

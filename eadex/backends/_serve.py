@@ -30,6 +30,19 @@ def built_reply(sim: Any) -> tuple[bool, dict[str, Any]]:
     return True, {k: getattr(sim, k) for k in names}
 
 
+def step_then(sim: Any, reads: list[tuple[str, tuple[Any, ...]]]) -> tuple[Any, list[tuple[bool, Any]]]:
+    """``sim.step()``, then each read ``(method, args)`` of the new state: (the step's diverged
+    mask, each read's (True, value) or (False, its exception)). A failing read fails alone."""
+    diverged = sim.step()
+    out: list[tuple[bool, Any]] = []
+    for method, args in reads:
+        try:
+            out.append((True, getattr(sim, method)(*args)))
+        except Exception as e:
+            out.append((False, picklable(e)))
+    return diverged, out
+
+
 def answer(conn: Connection, sim: Any) -> None:
     """Answer the owner's calls on ``sim`` until ``close`` or EOF (the owner is gone)."""
     while True:
@@ -39,7 +52,12 @@ def answer(conn: Connection, sim: Any) -> None:
             sim.close()
             return
         try:
-            out = args[0](sim, *args[1:]) if method == "__map__" else getattr(sim, method)(*args)
+            if method == "__map__":
+                out = args[0](sim, *args[1:])
+            elif method == "__step_then__":
+                out = step_then(sim, args[0])
+            else:
+                out = getattr(sim, method)(*args)
         except Exception as e:
             conn.send((False, picklable(e)))
             continue

@@ -31,6 +31,16 @@ in this process, before any worker starts), and each worker trusts those files a
 scipy: 118 MB resident with 2 envs, against 172 MB when it parsed the files itself (the SAPIEN
 backend builds from the parsed models and still parses them).
 
+Read-ahead: the reads a caller makes after a step (an env's ``link_poses``, ``contacts``,
+``get_state``, with their arguments) are remembered, and the next ``step`` asks each worker for
+the same reads of its new state in the same message (``_serve.step_then``), so a step and the
+reads after it cost one round trip to the workers instead of one per call. A read that was read
+ahead is answered from those replies (concatenated anew at each call) until the state changes
+(``step``, ``set_state``, ``map_workers``); any other read is a call as before and is read ahead
+from the next step on. The workers run the same calls on the same state, only earlier, so the
+values are those of a call made then (``tests/test_subproc_backend.py``). ``read_ahead = False``
+turns it off.
+
 A worker that dies in ``step`` (the engine crashed, e.g. on a blown-up state) is detected and
 replaced, not propagated: a fresh worker is built, given back the PD targets and object
 assistance last set for its envs, and those envs report diverged, so the env resets them with
@@ -71,6 +81,10 @@ from eadex.scene import FileKey, SceneSpec, validate_scene
 REPLY_TIMEOUT_S = 600.0
 #: workers a backend restarts after they died in ``step`` before it gives up
 MAX_RESTARTS = 3
+
+
+#: a read call as the read-ahead keys it: (method, hashable arguments)
+_Read = tuple[str, tuple[Any, ...]]
 
 
 class WorkerDied(RuntimeError):
@@ -142,6 +156,11 @@ class SubprocBackend(Lifecycle):
         self._gains = AssistGains.zeros(self.num_envs)
         self._assist_target = (np.zeros((self.num_envs, 3)), np.zeros((self.num_envs, 4)), np.zeros(self.num_envs))
         self._assist_target_set = np.zeros(self.num_envs, dtype=bool)
+        #: read ahead after each step the reads made after the previous one (module docstring)
+        self.read_ahead = True
+        self._reads_since_step: list[_Read] = []  # the reads made since the last step, in order
+        self._recording = False  # False once the state changed otherwise than by a step
+        self._ahead: dict[_Read, list[tuple[bool, Any]]] = {}  # read -> each worker's reply
 
     # ------------------------------------------------------------------ workers
     def _spawn(self, w: int) -> None:
@@ -300,10 +319,31 @@ class SubprocBackend(Lifecycle):
                 calls[w] = (*part, ids[rows] - self._bounds[w])
         self._call(method, calls)
 
+    def _state_changed(self) -> None:
+        """Forget what was read ahead; reads from now on are no longer after a step."""
+        self._ahead.clear()
+        self._recording = False
+
+    def _read(self, method: str, *args: Any) -> list[Any]:
+        """Each worker's reply to the read ``method(*args)`` of the current state: the replies read
+        ahead with the last step where there are some, else a call (module docstring)."""
+        self._check_open()
+        key: _Read = (method, args)
+        if self._recording and key not in self._reads_since_step:
+            self._reads_since_step.append(key)
+        replies = self._ahead.get(key)
+        if replies is None:
+            return self._all(method, *_wire(args))
+        for ok, value in replies:
+            if not ok:
+                raise value
+        return [value for _, value in replies]
+
     def map_workers(self, fn: Callable[..., Any], *args: Any, sequential: bool = False) -> list[Any]:
         """``fn(inner_backend, *args)`` in every worker (``fn`` importable there by reference, e.g. a
         module-level function), concurrently or, ``sequential``, one worker after another; the
         results in worker order. For diagnostics and benchmarks (it bypasses the protocol)."""
+        self._state_changed()  # fn may change the state
         if not sequential:
             return self._all("__map__", fn, *args)
         return [self._call("__map__", {w: (fn, *args)})[0] for w in range(self.workers)]
@@ -311,7 +351,7 @@ class SubprocBackend(Lifecycle):
     # ------------------------------------------------------------------ protocol
     def get_state(self) -> SimState:
         """Current state of every env (copies)."""
-        return _concat_states(self._all("get_state"))
+        return _concat_states(self._read("get_state"))
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default); see the inner backend."""
@@ -320,6 +360,7 @@ class SubprocBackend(Lifecycle):
         # the inner backend's own checks, tolerance included, before any worker writes (all or none)
         tol = getattr(self._backend, "STATE_QUAT_TOL", None)
         st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True, quat_tol=tol)
+        self._state_changed()
         self._scatter("set_state", ids, st)
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
@@ -338,11 +379,15 @@ class SubprocBackend(Lifecycle):
         diverged: the caller resets them with ``set_state``, as for any diverged env."""
         self._check_open()
         self._catch_up()
+        reads = self._reads_since_step if self.read_ahead else []
+        self._ahead.clear()
+        self._reads_since_step, self._recording = [], True
+        message = ("__step_then__", ([(m, _wire(a)) for m, a in reads],)) if reads else ("step", ())
         k = self.workers
         dead: dict[int, WorkerDied] = {}
         for w in range(k):
             try:
-                self._send(w, "step", ())
+                self._send(w, *message)
             except WorkerDied as e:
                 dead[w] = e
         out: list[Any] = [None] * k
@@ -362,6 +407,11 @@ class SubprocBackend(Lifecycle):
                 out[w] = value
             elif error is None:
                 error = value
+        if reads and not dead and error is None:
+            for i, key in enumerate(reads):
+                self._ahead[key] = [value[1][i] for value in out]
+        if reads:
+            out = [None if value is None else value[0] for value in out]
         for w, died in sorted(dead.items()):
             out[w] = self._restart(w, died)
         if error is not None:
@@ -403,12 +453,12 @@ class SubprocBackend(Lifecycle):
 
     def link_poses(self, names: tuple[str, ...] | list[str]) -> tuple[np.ndarray, np.ndarray]:
         """World poses of named links: positions (N, K, 3), wxyz (N, K, 4)."""
-        parts = self._all("link_poses", list(names))
+        parts = self._read("link_poses", tuple(names))
         return np.concatenate([p for p, _ in parts]), np.concatenate([q for _, q in parts])
 
     def contacts(self, targets: Sequence[str] | None = None) -> ContactReport:
         """Contact forces of every env (see the inner backend and :class:`ContactReport`)."""
-        parts = self._all("contacts", None if targets is None else list(targets))
+        parts = self._read("contacts", None if targets is None else tuple(targets))
         return ContactReport(
             bodies=parts[0].bodies,
             targets=parts[0].targets,
@@ -472,6 +522,11 @@ class SubprocBackend(Lifecycle):
                 self.close()
             except Exception:  # interpreter shutdown: the workers exit on EOF anyway
                 pass
+
+
+def _wire(args: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A read's arguments as the inner backend takes them (name tuples as lists)."""
+    return tuple(list(a) if isinstance(a, tuple) else a for a in args)
 
 
 def _await(conn: Connection, proc: Any, who: str, what: str) -> tuple[bool, Any]:
