@@ -204,6 +204,18 @@ def test_state_round_trip_exact(make: Maker, tol: dict[str, float]) -> None:
     assert_state_equal(got.select(np.array([1])), p.select(np.array([1])), "untouched env: ", atol)
 
 
+def test_a_state_write_to_every_env_in_another_order_lands_in_those_envs(make: Maker, tol: dict[str, float]) -> None:
+    """``env_ids`` a permutation of every env: row r lands in env ids[r] (PyBullet's state cache
+    took such a write for one in order and swapped the envs' states and PD inputs)."""
+    atol = tol.get("state_roundtrip_abs", 0.0)
+    b = make(num_envs=3)
+    run(b, 3)
+    ids = np.array([2, 0, 1])
+    want = perturbed(b, b.get_state(), np.random.default_rng(4))
+    b.set_state(want.select(ids), env_ids=ids)
+    assert_state_equal(b.get_state(), want, "permuted write: ", atol)
+
+
 def test_a_runaway_object_is_flagged_at_once(make: Maker) -> None:
     """An object flying at twice the divergence rule's speed (MAX_QVEL) is flagged by the very next
     step, on every backend: an engine's own speed cap must not hold it at the rule's limit (PhysX

@@ -284,14 +284,15 @@ class PybulletBackend(Lifecycle, AssistMixin):
         if not ids:
             return
         vec, mass = reader.stack()
-        idx: slice | list[int] = slice(None) if len(ids) == self.num_envs else ids  # all, in order
+        in_order = len(ids) == self.num_envs and all(e == i for i, e in enumerate(ids))
+        idx: slice | list[int] = slice(None) if in_order else ids  # a slice where it is every env in order
         self._vec[idx], self._mass[idx] = vec, mass
         if rows:
             self._obj[idx] = rows
             self._fresh[idx] = True
 
     def _read(self, ids: Sequence[int] | np.ndarray) -> None:
-        """Refresh the whole cache of envs ``ids`` (ascending) from PyBullet."""
+        """Refresh the whole cache of envs ``ids`` (any order) from PyBullet."""
         reader, rows = self._reader(), list[tuple[float, ...]]()
         ids = [int(e) for e in ids]
         for e in ids:
