@@ -418,11 +418,12 @@ def test_a_build_error_in_the_template_is_raised_with_its_type() -> None:
         SubprocBackend(backend_class("pybullet"), scene(), 2, workers=2, fork=True, bogus=1)
 
 
-def test_reads_after_a_step_come_with_the_next_step_and_equal_calls() -> None:
-    """Read-ahead: the reads made after a step are asked for with the next step (one message per
-    worker), answered from those replies with the values a call gives (bit-identical to one
-    process), anew after the caller changed a returned array, and a call again once
-    ``set_state`` changed the state."""
+def test_a_control_step_is_one_message_per_worker_with_the_values_of_calls() -> None:
+    """PD targets go with the next call, so with the step after them, and the reads made after a
+    step are asked for with the next step (one message per worker per control step); the reads
+    are answered from those replies with the values a call gives (bit-identical to one process),
+    anew after the caller changed a returned array, and by a call again once ``set_state``
+    changed the state; targets set before another call reach the workers before it."""
     require_backend("pybullet")
     spec = scene()
     one = backend_class("pybullet")(spec, 4)
@@ -443,31 +444,44 @@ def test_reads_after_a_step_come_with_the_next_step_and_equal_calls() -> None:
         c = sim.contacts(("object/bottom", "object/top"))
         return [*sim.link_poses(names), c.force, c.position, *vars(sim.get_state()).values()]
 
+    def set_targets(ids: np.ndarray | None = None) -> None:
+        targets = rng.uniform(lim[:, 0], lim[:, 1], size=(4 if ids is None else len(ids), len(lim)))
+        for sim in (one, split):
+            sim.set_joint_targets(targets, ids)
+        targets[:] = np.nan  # the caller's array, changed after the call: what was set stays
+
     try:
         for k in range(6):
-            targets = rng.uniform(lim[:, 0], lim[:, 1], size=(4, len(lim)))
-            for sim in (one, split):
-                sim.set_joint_targets(targets)
             sent.clear()
+            set_targets()
+            if k == 3:  # two sets before a step, the second for some envs only: both apply, in order
+                set_targets(np.array([2, 0]))
             np.testing.assert_array_equal(one.step(), split.step())
             got, want = reads(split), reads(one)
             for x, y in zip(got, want, strict=True):
                 np.testing.assert_array_equal(x, y)
             # the first step has nothing to read ahead; from the second on the reads cost no message
-            assert sent == (
-                [m for m in ("step", "contacts", "link_poses", "get_state") for _ in range(2)]
-                if k == 0
-                else ["__step_then__"] * 2
-            )
+            expected = ["__step_then__"] * 2
+            if k == 0:
+                expected += [m for m in ("contacts", "link_poses", "get_state") for _ in range(2)]
+            if k == 3:
+                expected = ["set_joint_targets"] * 2 + expected
+            assert sent == expected, k
         got[0][:] = np.nan  # a caller's change to a returned array reaches no later read
         np.testing.assert_array_equal(split.link_poses(names)[0], one.link_poses(names)[0])
         state = one.get_state().select(np.array([0, 1]))
         state.object_pos[:, 2] += 0.01
+        sent.clear()
+        set_targets(np.array([1]))
         for sim in (one, split):
             sim.set_state(state, np.array([3, 2]))
+        assert sent == ["set_joint_targets", "set_state"]  # env 1 and envs 2, 3 are worker 0's and 1's
         sent.clear()
         np.testing.assert_array_equal(split.get_state().object_pos, one.get_state().object_pos)
         assert sent == ["get_state"] * 2  # a call: what was read ahead is of the state before the write
+        np.testing.assert_array_equal(one.step(), split.step())
+        for x, y in zip(reads(split), reads(one), strict=True):
+            np.testing.assert_array_equal(x, y)
         split.read_ahead = False
         sent.clear()
         split.step()

@@ -30,9 +30,15 @@ def built_reply(sim: Any) -> tuple[bool, dict[str, Any]]:
     return True, {k: getattr(sim, k) for k in names}
 
 
-def step_then(sim: Any, reads: list[tuple[str, tuple[Any, ...]]]) -> tuple[Any, list[tuple[bool, Any]]]:
-    """``sim.step()``, then each read ``(method, args)`` of the new state: (the step's diverged
-    mask, each read's (True, value) or (False, its exception)). A failing read fails alone."""
+def step_then(
+    sim: Any, before: list[tuple[str, tuple[Any, ...]]], reads: list[tuple[str, tuple[Any, ...]]]
+) -> tuple[Any, list[tuple[bool, Any]]]:
+    """Each call ``(method, args)`` of ``before`` (the PD targets set since the last step), then
+    ``sim.step()``, then each read of ``reads`` of the new state: (the step's diverged mask, each
+    read's (True, value) or (False, its exception)). A failing call of ``before`` or the step
+    fails the whole; a failing read fails alone."""
+    for method, args in before:
+        getattr(sim, method)(*args)
     diverged = sim.step()
     out: list[tuple[bool, Any]] = []
     for method, args in reads:
@@ -55,7 +61,7 @@ def answer(conn: Connection, sim: Any) -> None:
             if method == "__map__":
                 out = args[0](sim, *args[1:])
             elif method == "__step_then__":
-                out = step_then(sim, args[0])
+                out = step_then(sim, args[0], args[1])
             else:
                 out = getattr(sim, method)(*args)
         except Exception as e:

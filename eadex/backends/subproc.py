@@ -31,10 +31,12 @@ in this process, before any worker starts), and each worker trusts those files a
 scipy: 118 MB resident with 2 envs, against 172 MB when it parsed the files itself (the SAPIEN
 backend builds from the parsed models and still parses them).
 
-Read-ahead: the reads a caller makes after a step (an env's ``link_poses``, ``contacts``,
+One message per control step: PD targets (validated here, against the whole batch) are sent
+with the next call to the workers, in its own order, and so with the ``step`` that follows them.
+And the reads a caller makes after a step (an env's ``link_poses``, ``contacts``,
 ``get_state``, with their arguments) are remembered, and the next ``step`` asks each worker for
-the same reads of its new state in the same message (``_serve.step_then``), so a step and the
-reads after it cost one round trip to the workers instead of one per call. A read that was read
+the same reads of its new state in the same message (``_serve.step_then``), so targets, a step
+and the reads after it cost one round trip to the workers instead of one per call. A read that was read
 ahead is answered from those replies (concatenated anew at each call) until the state changes
 (``step``, ``set_state``, ``map_workers``); any other read is a call as before and is read ahead
 from the next step on. The workers run the same calls on the same state, only earlier, so the
@@ -161,6 +163,7 @@ class SubprocBackend(Lifecycle):
         self._reads_since_step: list[_Read] = []  # the reads made since the last step, in order
         self._recording = False  # False once the state changed otherwise than by a step
         self._ahead: dict[_Read, list[tuple[bool, Any]]] = {}  # read -> each worker's reply
+        self._pending_targets: tuple[np.ndarray, np.ndarray] | None = None  # (ids, targets) not sent yet
 
     # ------------------------------------------------------------------ workers
     def _spawn(self, w: int) -> None:
@@ -281,6 +284,7 @@ class SubprocBackend(Lifecycle):
         order. Every reply sent for is read before the first error is raised: calls stay in step."""
         self._check_open()
         self._catch_up()
+        self._send_pending_targets()  # before this call, as they were set
         sent: list[int] = []
         error: BaseException | None = None
         try:
@@ -307,9 +311,9 @@ class SubprocBackend(Lifecycle):
     def _all(self, method: str, *args: Any) -> list[Any]:
         return self._call(method, {w: args for w in range(self.workers)})
 
-    def _scatter(self, method: str, ids: np.ndarray, *batched: Any) -> None:
-        """``method(*rows of each batched arg, local env ids)`` in each worker owning some of ``ids``
-        (row ``r`` of a batched arg — an array or anything with ``select`` — belongs to env ``ids[r]``)."""
+    def _split(self, ids: np.ndarray, *batched: Any) -> dict[int, tuple[Any, ...]]:
+        """Per worker owning some of ``ids``: its rows of each batched arg (row ``r`` of an array, or
+        of anything with ``select``, belongs to env ``ids[r]``), then those envs' local ids."""
         owner = np.searchsorted(self._bounds, ids, side="right") - 1
         calls = {}
         for w in range(self.workers):
@@ -317,7 +321,18 @@ class SubprocBackend(Lifecycle):
             if len(rows):
                 part = tuple(x.select(rows) if hasattr(x, "select") else x[rows] for x in batched)
                 calls[w] = (*part, ids[rows] - self._bounds[w])
-        self._call(method, calls)
+        return calls
+
+    def _scatter(self, method: str, ids: np.ndarray, *batched: Any) -> None:
+        """``method(*rows of each batched arg, local env ids)`` in each worker owning some of ``ids``."""
+        self._call(method, self._split(ids, *batched))
+
+    def _send_pending_targets(self) -> None:
+        """Send the PD targets set since the last call, if any, on their own."""
+        if self._pending_targets is not None:
+            ids, t = self._pending_targets
+            self._pending_targets = None
+            self._scatter("set_joint_targets", ids, t)
 
     def _state_changed(self) -> None:
         """Forget what was read ahead; reads from now on are no longer after a step."""
@@ -368,7 +383,8 @@ class SubprocBackend(Lifecycle):
         self._check_open()
         ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
-        self._scatter("set_joint_targets", ids, t)
+        self._send_pending_targets()  # an earlier call's targets, which these may not cover
+        self._pending_targets = (ids, t.copy())  # sent with the next call (module docstring)
         if self._targets is None:
             self._targets = np.full((self.num_envs, t.shape[1]), np.nan)
         self._targets[ids] = t
@@ -382,12 +398,16 @@ class SubprocBackend(Lifecycle):
         reads = self._reads_since_step if self.read_ahead else []
         self._ahead.clear()
         self._reads_since_step, self._recording = [], True
-        message = ("__step_then__", ([(m, _wire(a)) for m, a in reads],)) if reads else ("step", ())
+        wired = [(m, _wire(a)) for m, a in reads]
+        before = {} if self._pending_targets is None else self._split(*self._pending_targets)
+        self._pending_targets = None
         k = self.workers
+        then = {w for w in range(k) if wired or w in before}  # the workers sent more than the step
         dead: dict[int, WorkerDied] = {}
         for w in range(k):
+            first = [("set_joint_targets", before[w])] if w in before else []
             try:
-                self._send(w, *message)
+                self._send(w, *(("__step_then__", (first, wired)) if w in then else ("step", ())))
             except WorkerDied as e:
                 dead[w] = e
         out: list[Any] = [None] * k
@@ -410,8 +430,7 @@ class SubprocBackend(Lifecycle):
         if reads and not dead and error is None:
             for i, key in enumerate(reads):
                 self._ahead[key] = [value[1][i] for value in out]
-        if reads:
-            out = [None if value is None else value[0] for value in out]
+        out = [value[0] if w in then and value is not None else value for w, value in enumerate(out)]
         for w, died in sorted(dead.items()):
             out[w] = self._restart(w, died)
         if error is not None:
@@ -495,6 +514,7 @@ class SubprocBackend(Lifecycle):
         """Close every worker's backend and end the workers; further calls raise RuntimeError."""
         if self._closed:
             return
+        self._pending_targets = None
         try:
             self._all("close")
         except RuntimeError:
