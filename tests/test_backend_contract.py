@@ -216,6 +216,20 @@ def test_a_state_write_to_every_env_in_another_order_lands_in_those_envs(make: M
     assert_state_equal(b.get_state(), want, "permuted write: ", atol)
 
 
+def test_env_ids_that_repeat_an_env_are_refused(make: Maker) -> None:
+    """Which of two rows written to one env wins would be the backend's choice: refused, nothing written."""
+    b = make(num_envs=3)
+    run(b, 2)
+    before = b.get_state()
+    ids = np.array([2, 0, 2])
+    with pytest.raises(ValueError, match=r"env_ids name an env more than once: \[2, 0, 2\]"):
+        b.set_state(perturbed(b, before.select(ids), np.random.default_rng(2)), env_ids=ids)
+    with pytest.raises(ValueError, match="more than once"):
+        b.set_joint_targets(np.zeros((3, len(b.actuated_joint_names))), env_ids=ids)
+    after = b.get_state()
+    assert all(np.array_equal(getattr(before, f), getattr(after, f)) for f in vars(before)), "refused, yet written"
+
+
 def test_a_runaway_object_is_flagged_at_once(make: Maker) -> None:
     """An object flying at twice the divergence rule's speed (MAX_QVEL) is flagged by the very next
     step, on every backend: an engine's own speed cap must not hold it at the rule's limit (PhysX

@@ -291,7 +291,8 @@ def target_columns(targets: Sequence[str] | None) -> frozenset[int]:
 
 
 def resolve_env_ids(env_ids: np.ndarray | None, num_envs: int) -> np.ndarray:
-    """Integer env indices from None (all), a bool mask (num_envs,) or indices; clear errors otherwise."""
+    """Integer env indices from None (all), a bool mask (num_envs,) or indices (any order, each env
+    at most once: a repeated env would leave which row it got to the backend); clear errors otherwise."""
     if env_ids is None:
         return np.arange(num_envs)
     ids = np.asarray(env_ids).reshape(-1)
@@ -305,6 +306,8 @@ def resolve_env_ids(env_ids: np.ndarray | None, num_envs: int) -> np.ndarray:
         raise TypeError(f"env_ids must be integer indices or a bool mask, got dtype {ids.dtype}")
     if ids.min() < 0 or ids.max() >= num_envs:
         raise IndexError(f"env_ids out of range [0, {num_envs}): {ids}")
+    if len(ids) > 1 and len(np.unique(ids)) != len(ids):
+        raise ValueError(f"env_ids name an env more than once: {ids.tolist()}")
     return ids
 
 
