@@ -482,10 +482,15 @@ def test_a_control_step_is_one_message_per_worker_with_the_values_of_calls() -> 
         np.testing.assert_array_equal(one.step(), split.step())
         for x, y in zip(reads(split), reads(one), strict=True):
             np.testing.assert_array_equal(x, y)
-        split.read_ahead = False
+        split.coalesce = False  # targets sent when set, nothing read ahead: one message per call
+        reads(split)
         sent.clear()
-        split.step()
-        assert sent == ["step"] * 2
+        set_targets()
+        assert sent == ["set_joint_targets"] * 2
+        np.testing.assert_array_equal(one.step(), split.step())
+        assert sent == ["set_joint_targets"] * 2 + ["step"] * 2
+        for x, y in zip(reads(split), reads(one), strict=True):
+            np.testing.assert_array_equal(x, y)
     finally:
         one.close()
         split.close()

@@ -40,8 +40,9 @@ and the reads after it cost one round trip to the workers instead of one per cal
 ahead is answered from those replies (concatenated anew at each call) until the state changes
 (``step``, ``set_state``, ``map_workers``); any other read is a call as before and is read ahead
 from the next step on. The workers run the same calls on the same state, only earlier, so the
-values are those of a call made then (``tests/test_subproc_backend.py``). ``read_ahead = False``
-turns it off.
+values are those of a call made then (``tests/test_subproc_backend.py``). ``coalesce = False``
+turns both off (targets are sent when set, nothing is read ahead), for A/B benchmarks
+(``benchmarks/worker_messages.py``).
 
 A worker that dies in ``step`` (the engine crashed, e.g. on a blown-up state) is detected and
 replaced, not propagated: a fresh worker is built, given back the PD targets and object
@@ -158,8 +159,8 @@ class SubprocBackend(Lifecycle):
         self._gains = AssistGains.zeros(self.num_envs)
         self._assist_target = (np.zeros((self.num_envs, 3)), np.zeros((self.num_envs, 4)), np.zeros(self.num_envs))
         self._assist_target_set = np.zeros(self.num_envs, dtype=bool)
-        #: read ahead after each step the reads made after the previous one (module docstring)
-        self.read_ahead = True
+        #: targets go with the next call and reads are read ahead with each step (module docstring)
+        self.coalesce = True
         self._reads_since_step: list[_Read] = []  # the reads made since the last step, in order
         self._recording = False  # False once the state changed otherwise than by a step
         self._ahead: dict[_Read, list[tuple[bool, Any]]] = {}  # read -> each worker's reply
@@ -385,6 +386,8 @@ class SubprocBackend(Lifecycle):
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._send_pending_targets()  # an earlier call's targets, which these may not cover
         self._pending_targets = (ids, t.copy())  # sent with the next call (module docstring)
+        if not self.coalesce:
+            self._send_pending_targets()
         if self._targets is None:
             self._targets = np.full((self.num_envs, t.shape[1]), np.nan)
         self._targets[ids] = t
@@ -395,7 +398,7 @@ class SubprocBackend(Lifecycle):
         diverged: the caller resets them with ``set_state``, as for any diverged env."""
         self._check_open()
         self._catch_up()
-        reads = self._reads_since_step if self.read_ahead else []
+        reads = self._reads_since_step if self.coalesce else []
         self._ahead.clear()
         self._reads_since_step, self._recording = [], True
         wired = [(m, _wire(a)) for m, a in reads]
