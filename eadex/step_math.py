@@ -7,8 +7,9 @@ the platform test, termination and truncation, the demo reference of the new fra
 observations. :meth:`StepMath.post_step` is that math: tensors in, tensors out, no backend, no
 host synchronisation, no Python loop over envs. Two ways to run it (``EaDexEnv(compile_step=...)``):
 
-* **eager** (default): about a thousand small torch operator calls per step, ~2 µs each whatever
-  the number of envs (``benchmarks/env_overhead.py``);
+* **eager** (default): about 840 small torch operator calls per env step (nested calls counted;
+  1,051 before quaternion products became one matmul), ~1–2 µs each whatever the number of
+  envs (``benchmarks/env_overhead.py``);
 * **compiled**: ``torch.compile(post_step, dynamic=False)`` fuses them into a few C++ loops
   (TorchInductor; needs a C++ compiler, and ~20 s the first time a process builds an env of a
   given shape). Same operations, so the same numbers up to the fused kernels' floating-point
@@ -251,8 +252,9 @@ class StepMath:
         bad = diverged | ~finite
         state = sanitize(state)
         reward, terms = self.reward(state, keypoints, contacts, actions, targets, ref_cmd, frame, weights)
-        reward = torch.where(bad, torch.zeros_like(reward), reward)
-        terms = {k: torch.where(bad, torch.zeros_like(v), v) for k, v in terms.items()}  # as reward: 0 where bad
+        reward = reward.masked_fill(bad, 0.0)
+        # the terms as reward, 0 where bad, as one (N, 5) tensor: 4 torch calls instead of 15
+        terms32 = torch.stack(tuple(terms.values()), dim=1).masked_fill(bad[:, None], 0.0).to(torch.float32)
         on = self.on_platform(state)
         terminated = bad | ~on
         truncated = ~terminated & ((length >= self.max_episode_steps) | (frame >= self.ref.last_frame))
@@ -271,7 +273,7 @@ class StepMath:
             "ref_object_quat": ref_quat,
             "ref_object_angle": ref_angle,
             "obs": self.observe(state, frame).to(torch.float32),
-            "terms": {k: v.to(torch.float32) for k, v in terms.items()},
+            "terms": dict(zip(terms, terms32.unbind(1), strict=True)),
         }
 
 

@@ -57,6 +57,22 @@ def test_quat_helpers_match_numpy_math3d() -> None:
     np.testing.assert_allclose(tm.quat_angle(t(a), t(b)).numpy(), math3d.quat_angle(a, b), atol=1e-9)
 
 
+def test_quat_mul_by_hand_broadcast_and_dtype() -> None:
+    i, j, k = t([0, 1, 0, 0]), t([0, 0, 1, 0]), t([0, 0, 0, 1])
+    np.testing.assert_array_equal(tm.quat_mul(i, j).numpy(), k.numpy())  # i j = k
+    np.testing.assert_array_equal(tm.quat_mul(j, i).numpy(), -k.numpy())  # j i = -k
+    np.testing.assert_array_equal(tm.quat_mul(i, i).numpy(), [-1, 0, 0, 0])
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(5, 1, 4)), rng.normal(size=(1, 3, 4))  # not unit: the product is bilinear
+    want = math3d.quat_mul(*np.broadcast_arrays(a, b))
+    got = tm.quat_mul(t(a), t(b))
+    assert got.shape == (5, 3, 4)
+    np.testing.assert_allclose(got.numpy(), want, atol=1e-12)
+    got32 = tm.quat_mul(t(a).float(), t(b).float())
+    assert got32.dtype == torch.float32
+    np.testing.assert_allclose(got32.numpy(), want, atol=1e-5)
+
+
 def test_quat_rotate_by_hand_and_broadcast() -> None:
     # 90° about z: x -> y, y -> -x; one quaternion broadcast over 2 vectors
     out = tm.quat_rotate(t([ROT_Z_90]), t([[1.0, 0.0, 0.0], [0.0, 2.0, 3.0]]))

@@ -25,32 +25,48 @@ def as_index(ids: Tensor | slice) -> Tensor | slice:
     return slice(start, start + ids.numel())
 
 
+def _hamilton_table() -> Tensor:
+    """(16, 4): row 4·i + j holds the sign (±1, else 0) of a_i·b_j in each component of a ⊗ b."""
+    t = torch.zeros(4, 4, 4, dtype=torch.float64)
+    signs = {  # component: (i, j, sign) of a_i·b_j, indices 0..3 = w, x, y, z
+        0: ((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)),
+        1: ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)),
+        2: ((0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)),
+        3: ((0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)),
+    }
+    for k, entries in signs.items():
+        for i, j, sign in entries:
+            t[i, j, k] = sign
+    return t.reshape(16, 4)
+
+
+_HAMILTON = _hamilton_table()
+
+
 def quat_mul(a: Tensor, b: Tensor) -> Tensor:
-    """Hamilton product a ⊗ b of (..., 4) wxyz quaternions."""
-    aw, ax, ay, az = a.unbind(-1)
-    bw, bx, by, bz = b.unbind(-1)
-    return torch.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        dim=-1,
-    )
+    """Hamilton product a ⊗ b of (..., 4) wxyz quaternions.
+
+    As the 16 products a_i·b_j times a constant sign table (one matmul): five torch calls instead
+    of thirty-one for the component-wise formula, which is what a step's cost is made of at small
+    batches (``benchmarks/env_overhead.py``); the products are the same and each component sums
+    the same four of them (the table's zeros add nothing), so results agree with it to round-off
+    (``tests/test_rewards.py``)."""
+    outer = (a[..., :, None] * b[..., None, :]).flatten(-2)
+    return outer @ _HAMILTON.to(dtype=outer.dtype, device=outer.device)
+
+
+_CONJ = torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=torch.float64)
 
 
 def quat_conj(q: Tensor) -> Tensor:
     """Conjugate of (..., 4) wxyz quaternions (the inverse of a unit quaternion)."""
-    return torch.cat((q[..., :1], -q[..., 1:]), dim=-1)
+    return q * _CONJ.to(dtype=q.dtype, device=q.device)  # exact: a sign flip
 
 
 def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
-    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): q ⊗ v ⊗ q*."""
-    shape = torch.broadcast_shapes(q.shape[:-1], v.shape[:-1])
-    w = q[..., :1].expand(*shape, 1)
-    u = q[..., 1:].expand(*shape, 3)
-    v = v.expand(*shape, 3)
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): q ⊗ v ⊗ q* (leading dims
+    broadcast, as ``torch.linalg.cross`` does)."""
+    w, u = q[..., :1], q[..., 1:]
     t = 2.0 * torch.linalg.cross(u, v, dim=-1)
     return v + w * t + torch.linalg.cross(u, t, dim=-1)
 
