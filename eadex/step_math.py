@@ -7,8 +7,8 @@ the platform test, termination and truncation, the demo reference of the new fra
 observations. :meth:`StepMath.post_step` is that math: tensors in, tensors out, no backend, no
 host synchronisation, no Python loop over envs. Two ways to run it (``EaDexEnv(compile_step=...)``):
 
-* **eager** (default): about 840 small torch operator calls per env step (nested calls counted;
-  1,051 before quaternion products became one matmul), ~1–2 µs each whatever the number of
+* **eager** (default): about 900 small torch operator calls per env step (nested calls counted;
+  1,051 before the quaternion products were rewritten), ~1–2 µs each whatever the number of
   envs (``benchmarks/env_overhead.py``);
 * **compiled**: ``torch.compile(post_step, dynamic=False)`` fuses them into a few C++ loops
   (TorchInductor; needs a C++ compiler, and ~20 s the first time a process builds an env of a

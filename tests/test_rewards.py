@@ -71,6 +71,20 @@ def test_quat_mul_by_hand_broadcast_and_dtype() -> None:
     got32 = tm.quat_mul(t(a).float(), t(b).float())
     assert got32.dtype == torch.float32
     np.testing.assert_allclose(got32.numpy(), want, atol=1e-5)
+    np.testing.assert_allclose(tm.quat_mul(t(a[0, 0]), t(b[0])).numpy(), want[0], atol=1e-12)  # (4,) with (3, 4)
+
+
+def test_quat_rotate_broadcasts_operands_of_different_ndim() -> None:
+    rng = np.random.default_rng(2)
+    q, v = math3d.quat_normalize(rng.normal(size=(2, 1, 4))), rng.normal(size=(5, 3))
+    zero = t(np.zeros(3))
+    for qq, vv in ((q, v), (q[0, 0], v), (q[:, 0], v[0]), (q, v[0])):
+        want = math3d.quat_rotate(qq, vv)  # numpy broadcasts
+        got = tm.quat_rotate(t(qq), t(vv))
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got.numpy(), want, atol=1e-12)
+        back = tm.world_to_frame(tm.frame_to_world(t(vv), zero, t(qq)), zero, t(qq))
+        np.testing.assert_allclose(back.numpy(), np.broadcast_to(vv, want.shape), atol=1e-12)
 
 
 def test_quat_rotate_by_hand_and_broadcast() -> None:

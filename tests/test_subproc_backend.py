@@ -216,6 +216,58 @@ def test_a_call_interrupted_while_waiting_leaves_the_next_calls_in_step(
         ref.close()
 
 
+def test_a_step_interrupted_between_two_workers_sends_keeps_their_targets() -> None:
+    """Ctrl-C after the step carrying new PD targets reached worker 0 and before worker 1: worker 1
+    gets them with the next call. Its envs then match a twin that got the targets and took the
+    same steps (worker 1 did not take the interrupted one)."""
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), 4, workers=2)
+    ref = backend_class("pybullet")(scene(), 4)
+    try:
+        targets = np.tile(b.actuated_limits[:, 1], (4, 1))
+        for sim in (b, ref):
+            sim.set_joint_targets(targets)
+        send = b._send
+
+        def interrupted(w: int, method: str, args: tuple[Any, ...]) -> None:
+            if w == 1:
+                b._send = send  # type: ignore[method-assign]
+                raise KeyboardInterrupt
+            send(w, method, args)
+
+        b._send = interrupted  # type: ignore[method-assign]
+        with pytest.raises(KeyboardInterrupt):
+            b.step()
+        for _ in range(3):
+            b.step()
+            ref.step()
+        got, want = b.get_state().select(np.array([2, 3])), ref.get_state().select(np.array([2, 3]))
+        for field in vars(want):
+            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
+    finally:
+        b.close()
+        ref.close()
+
+
+def test_targets_reach_the_envs_named_when_set_though_the_caller_reuses_its_arrays() -> None:
+    """The targets wait for the next call; the caller's env_ids and targets changed in between
+    change nothing (an in-process backend applies them at once)."""
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), 4, workers=2)
+    ref = backend_class("pybullet")(scene(), 4)
+    try:
+        for sim in (b, ref):
+            ids, targets = np.array([0, 3]), np.tile(sim.actuated_limits[:, 1], (2, 1))
+            sim.set_joint_targets(targets, ids)
+            ids[:], targets[:] = [1, 2], 0.0
+            for _ in range(3):
+                sim.step()
+        np.testing.assert_array_equal(b.get_state().hand_qpos, ref.get_state().hand_qpos)
+    finally:
+        b.close()
+        ref.close()
+
+
 def test_spec_and_urdf_errors_survive_pickle() -> None:
     """They are raised in workers and re-raised in the owner with their type, message and fields."""
     spec_error = HandSpecError("./hands/x//spec.yaml", "gains.fingers.kp", "expected a number > 0")

@@ -329,11 +329,17 @@ class SubprocBackend(Lifecycle):
         self._call(method, self._split(ids, *batched))
 
     def _send_pending_targets(self) -> None:
-        """Send the PD targets set since the last call, if any, on their own."""
-        if self._pending_targets is not None:
-            ids, t = self._pending_targets
-            self._pending_targets = None
-            self._scatter("set_joint_targets", ids, t)
+        """Send the PD targets set since the last call, if any, on their own. Interrupted (Ctrl-C
+        between two workers' sends), they stay pending and go to every worker with the next call:
+        setting the same targets again changes nothing on the workers they reached."""
+        pending, self._pending_targets = self._pending_targets, None
+        if pending is not None:
+            try:
+                self._scatter("set_joint_targets", *pending)
+            except KeyboardInterrupt:
+                if self._pending_targets is None:
+                    self._pending_targets = pending
+                raise
 
     def _state_changed(self) -> None:
         """Forget what was read ahead; reads from now on are no longer after a step."""
@@ -385,7 +391,8 @@ class SubprocBackend(Lifecycle):
         ids = resolve_env_ids(env_ids, self.num_envs)
         t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
         self._send_pending_targets()  # an earlier call's targets, which these may not cover
-        self._pending_targets = (ids, t.copy())  # sent with the next call (module docstring)
+        # sent with the next call (module docstring); copies: the caller may reuse its arrays
+        self._pending_targets = (ids.copy(), t.copy())
         if not self.coalesce:
             self._send_pending_targets()
         if self._targets is None:
@@ -403,7 +410,6 @@ class SubprocBackend(Lifecycle):
         self._reads_since_step, self._recording = [], True
         wired = [(m, _wire(a)) for m, a in reads]
         before = {} if self._pending_targets is None else self._split(*self._pending_targets)
-        self._pending_targets = None
         k = self.workers
         then = {w for w in range(k) if wired or w in before}  # the workers sent more than the step
         dead: dict[int, WorkerDied] = {}
@@ -413,6 +419,9 @@ class SubprocBackend(Lifecycle):
                 self._send(w, *(("__step_then__", (first, wired)) if w in then else ("step", ())))
             except WorkerDied as e:
                 dead[w] = e
+        # sent to every worker (a dead one gets them back from _targets when restarted); a Ctrl-C
+        # in the loop leaves them pending for the next call, as _send_pending_targets
+        self._pending_targets = None
         out: list[Any] = [None] * k
         error: BaseException | None = None
         for w in range(k):

@@ -25,47 +25,38 @@ def as_index(ids: Tensor | slice) -> Tensor | slice:
     return slice(start, start + ids.numel())
 
 
-def _hamilton_table() -> Tensor:
-    """(16, 4): row 4·i + j holds the sign (±1, else 0) of a_i·b_j in each component of a ⊗ b."""
-    t = torch.zeros(4, 4, 4, dtype=torch.float64)
-    signs = {  # component: (i, j, sign) of a_i·b_j, indices 0..3 = w, x, y, z
-        0: ((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)),
-        1: ((0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)),
-        2: ((0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)),
-        3: ((0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)),
-    }
-    for k, entries in signs.items():
-        for i, j, sign in entries:
-            t[i, j, k] = sign
-    return t.reshape(16, 4)
-
-
-_HAMILTON = _hamilton_table()
+def _same_ndim(a: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+    """``a``, ``b`` with leading size-1 dims added to the one with fewer (views): ``linalg.cross``
+    broadcasts batch dims but refuses operands of different ndim."""
+    if a.ndim < b.ndim:
+        a = a.reshape((1,) * (b.ndim - a.ndim) + tuple(a.shape))
+    elif b.ndim < a.ndim:
+        b = b.reshape((1,) * (a.ndim - b.ndim) + tuple(b.shape))
+    return a, b
 
 
 def quat_mul(a: Tensor, b: Tensor) -> Tensor:
     """Hamilton product a ⊗ b of (..., 4) wxyz quaternions.
 
-    As the 16 products a_i·b_j times a constant sign table (one matmul): five torch calls instead
-    of thirty-one for the component-wise formula, which is what a step's cost is made of at small
-    batches (``benchmarks/env_overhead.py``); the products are the same and each component sums
-    the same four of them (the table's zeros add nothing), so results agree with it to round-off
-    (``tests/test_rewards.py``)."""
-    outer = (a[..., :, None] * b[..., None, :]).flatten(-2)
-    return outer @ _HAMILTON.to(dtype=outer.dtype, device=outer.device)
-
-
-_CONJ = torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=torch.float64)
+    In scalar–vector form, (a_w b_w − a_v·b_v, a_w b_v + b_w a_v + a_v × b_v): 14 torch calls
+    where the sixteen component products take 31, and at small batches a step's cost is its calls
+    (``benchmarks/env_overhead.py``); no constant tensor, so nothing is copied to the inputs'
+    device. Agrees with the component formula to round-off (``tests/test_rewards.py``)."""
+    a, b = _same_ndim(a, b)
+    aw, av = a[..., :1], a[..., 1:]
+    bw, bv = b[..., :1], b[..., 1:]
+    w = aw * bw - (av * bv).sum(dim=-1, keepdim=True)
+    return torch.cat((w, aw * bv + bw * av + torch.linalg.cross(av, bv, dim=-1)), dim=-1)
 
 
 def quat_conj(q: Tensor) -> Tensor:
     """Conjugate of (..., 4) wxyz quaternions (the inverse of a unit quaternion)."""
-    return q * _CONJ.to(dtype=q.dtype, device=q.device)  # exact: a sign flip
+    return torch.cat((q[..., :1], -q[..., 1:]), dim=-1)
 
 
 def quat_rotate(q: Tensor, v: Tensor) -> Tensor:
-    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): q ⊗ v ⊗ q* (leading dims
-    broadcast, as ``torch.linalg.cross`` does)."""
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): q ⊗ v ⊗ q* (leading dims broadcast)."""
+    q, v = _same_ndim(q, v)
     w, u = q[..., :1], q[..., 1:]
     t = 2.0 * torch.linalg.cross(u, v, dim=-1)
     return v + w * t + torch.linalg.cross(u, t, dim=-1)
