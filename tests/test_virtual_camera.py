@@ -194,9 +194,9 @@ def capture0(short_truth):  # type: ignore[no-untyped-def]
     return capture_sequence(gt.sequence, gt.camera, 0, truth_keypoints=gt.keypoints, geometry=gt.geometry)
 
 
-def test_same_seed_same_capture_different_seed_differs(short_truth, capture0) -> None:  # type: ignore[no-untyped-def]
-    gt = short_truth
-    a, ra = capture0
+def test_same_seed_same_capture_different_seed_differs(short_truth) -> None:  # type: ignore[no-untyped-def]
+    gt = crop(short_truth, 0, 8)  # 8 frames: three captures of the 36 took ~60 s of the suite
+    a, ra = capture_sequence(gt.sequence, gt.camera, 0, truth_keypoints=gt.keypoints, geometry=gt.geometry)
     b, rb = capture_sequence(gt.sequence, gt.camera, 0, truth_keypoints=gt.keypoints, geometry=gt.geometry)
     c, _ = capture_sequence(gt.sequence, gt.camera, 1, truth_keypoints=gt.keypoints, geometry=gt.geometry)
     for s in SIDES:
