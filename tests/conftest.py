@@ -38,12 +38,8 @@ REPLACED: dict[tuple[str, str, str], str] = {
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Skip the :data:`REPLACED` contract cases, naming their replacement; put every MuJoCo Warp
-    test in one xdist group, so one worker compiles Warp's kernels (~90 s on a cold kernel cache,
-    once per process: two workers compiling them took CI from ~490 to ~630 s on a 2-core machine)."""
+    """Skip the :data:`REPLACED` contract cases, naming their replacement."""
     for item in items:
-        if "mujoco_warp" in item.nodeid:
-            item.add_marker(pytest.mark.xdist_group("mujoco_warp"))
         params = getattr(getattr(item, "callspec", None), "params", {})
         key = (item.path.name, getattr(item, "originalname", item.name), str(params.get("backend_name")))
         if key in REPLACED:
