@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 import pickle
 import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -179,6 +181,24 @@ def test_arguments_that_do_not_pickle_for_one_worker_leave_no_reply_unread() -> 
         b.close()
 
 
+@contextmanager
+def _split_and_twin(num_envs: int) -> Iterator[tuple[SubprocBackend, SimBackend]]:
+    """PyBullet over 2 worker processes, and the same scene in this process; both closed after."""
+    require_backend("pybullet")
+    b = SubprocBackend(backend_class("pybullet"), scene(), num_envs, workers=2)
+    ref = backend_class("pybullet")(scene(), num_envs)
+    try:
+        yield b, ref
+    finally:
+        b.close()
+        ref.close()
+
+
+def _assert_same_state(got: Any, want: Any) -> None:
+    for field in vars(want):
+        np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
+
+
 @pytest.mark.parametrize("where", ["step", "get_state"])
 def test_a_call_interrupted_while_waiting_leaves_the_next_calls_in_step(
     where: str, monkeypatch: pytest.MonkeyPatch
@@ -186,12 +206,9 @@ def test_a_call_interrupted_while_waiting_leaves_the_next_calls_in_step(
     """Ctrl-C while the owner waits for the replies (a KeyboardInterrupt in the wait): the call's
     replies stay unread. The next calls read and drop them first, and get their own: here a
     state that equals an uninterrupted twin's after the same steps (the interrupted step ran)."""
-    require_backend("pybullet")
     import eadex.backends.subproc as sp
 
-    b = SubprocBackend(backend_class("pybullet"), scene(), 3, workers=2)
-    ref = backend_class("pybullet")(scene(), 3)
-    try:
+    with _split_and_twin(3) as (b, ref):
         targets = np.tile(b.actuated_limits[:, 1], (3, 1))
         for sim in (b, ref):
             sim.set_joint_targets(targets)
@@ -208,22 +225,14 @@ def test_a_call_interrupted_while_waiting_leaves_the_next_calls_in_step(
             ref.step()
         for _ in range(2):
             np.testing.assert_array_equal(b.step(), ref.step())
-        got, want = b.get_state(), ref.get_state()
-        for field in vars(want):
-            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
-    finally:
-        b.close()
-        ref.close()
+        _assert_same_state(b.get_state(), ref.get_state())
 
 
 def test_a_step_interrupted_between_two_workers_sends_keeps_their_targets() -> None:
     """Ctrl-C after the step carrying new PD targets reached worker 0 and before worker 1: worker 1
     gets them with the next call. Its envs then match a twin that got the targets and took the
     same steps (worker 1 did not take the interrupted one)."""
-    require_backend("pybullet")
-    b = SubprocBackend(backend_class("pybullet"), scene(), 4, workers=2)
-    ref = backend_class("pybullet")(scene(), 4)
-    try:
+    with _split_and_twin(4) as (b, ref):
         targets = np.tile(b.actuated_limits[:, 1], (4, 1))
         for sim in (b, ref):
             sim.set_joint_targets(targets)
@@ -241,21 +250,13 @@ def test_a_step_interrupted_between_two_workers_sends_keeps_their_targets() -> N
         for _ in range(3):
             b.step()
             ref.step()
-        got, want = b.get_state().select(np.array([2, 3])), ref.get_state().select(np.array([2, 3]))
-        for field in vars(want):
-            np.testing.assert_array_equal(getattr(got, field), getattr(want, field), err_msg=field)
-    finally:
-        b.close()
-        ref.close()
+        _assert_same_state(b.get_state().select(np.array([2, 3])), ref.get_state().select(np.array([2, 3])))
 
 
 def test_targets_reach_the_envs_named_when_set_though_the_caller_reuses_its_arrays() -> None:
     """The targets wait for the next call; the caller's env_ids and targets changed in between
     change nothing (an in-process backend applies them at once)."""
-    require_backend("pybullet")
-    b = SubprocBackend(backend_class("pybullet"), scene(), 4, workers=2)
-    ref = backend_class("pybullet")(scene(), 4)
-    try:
+    with _split_and_twin(4) as (b, ref):
         for sim in (b, ref):
             ids, targets = np.array([0, 3]), np.tile(sim.actuated_limits[:, 1], (2, 1))
             sim.set_joint_targets(targets, ids)
@@ -263,9 +264,6 @@ def test_targets_reach_the_envs_named_when_set_though_the_caller_reuses_its_arra
             for _ in range(3):
                 sim.step()
         np.testing.assert_array_equal(b.get_state().hand_qpos, ref.get_state().hand_qpos)
-    finally:
-        b.close()
-        ref.close()
 
 
 def test_spec_and_urdf_errors_survive_pickle() -> None:
