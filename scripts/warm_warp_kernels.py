@@ -14,7 +14,7 @@ import time
 
 def main() -> int:
     try:
-        from eadex import hands
+        from eadex import hands, objects
         from eadex.backends import backend_class
         from eadex.scene import make_scene
 
@@ -27,7 +27,7 @@ def main() -> int:
         return 0
     t0 = time.perf_counter()
     # kernels differ by geom-pair types (objects) and by DoF count and mimic joints (hands)
-    scenes = [("allegro", obj) for obj in ("box", "mixer", "waffleiron")]
+    scenes = [("allegro", obj) for obj in objects.names()]
     scenes += [(hand, "box") for hand in hands.names() if hand != "allegro"]
     for hand, obj in scenes:
         b = cls(make_scene(hand, obj, ("left", "right")), 2)

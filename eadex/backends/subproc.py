@@ -337,8 +337,7 @@ class SubprocBackend(Lifecycle):
             try:
                 self._scatter("set_joint_targets", *pending)
             except KeyboardInterrupt:
-                if self._pending_targets is None:
-                    self._pending_targets = pending
+                self._pending_targets = pending
                 raise
 
     def _state_changed(self) -> None:
