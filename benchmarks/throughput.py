@@ -44,7 +44,9 @@ the same.
 
 ``--compile-step`` builds the env with ``compile_step=True`` (its per-step tensor math through
 ``torch.compile``, :mod:`eadex.step_math`; compiled before the timing, ``build_s`` includes it);
-the ``step`` column says which. Run both to compare them on the same machine.
+``--compile-step aot`` with ``compile_step="aot"`` (AOTInductor, :mod:`eadex.step_aot`: compiled
+once per graph and kept on disk, so ``build_s`` includes a compilation only on a cold cache);
+the ``step`` column says which. Run them to compare on the same machine.
 
 Steps/s counts env control steps (``num_envs`` × steps / s). Writes ``throughput.csv`` and
 ``throughput.md`` to ``--out`` (default ``results/throughput``)::
@@ -214,7 +216,7 @@ def measure(
     demo_kind: str,
     min_time: float,
     rounds: int = 3,
-    compile_step: bool = False,
+    compile_step: str | None = None,
 ) -> dict[str, Any]:
     """Time env / backend / raw stepping of one configuration in this process (see module docstring)."""
     import numpy as np
@@ -229,10 +231,16 @@ def measure(
     clock = EngineClock(backend)
     t0 = time.perf_counter()
     env = EaDexEnv(
-        backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0, compile_step=compile_step
+        backend=backend,
+        hand=hand,
+        object=obj,
+        demo=demo,
+        num_envs=num_envs,
+        seed=0,
+        compile_step={None: False, "compiled": True, "aot": "aot"}[compile_step],
     )
     row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "device": device_of(env.sim)}
-    row["step"] = "compiled" if compile_step else "eager"
+    row["step"] = compile_step or "eager"
     try:
         env.reset()
         zeros = torch.zeros(num_envs, env.action_dim, device=env.device)
@@ -325,9 +333,14 @@ def write_report(
         md += [f"- {r['backend']} × {r['num_envs']} envs: {r['error']}\n" for r in errs]
     md.append(
         f"\nTotal wall time {wall:.0f} s. Reproduce: `python benchmarks/throughput.py "
-        f"{'--quick ' if args.quick else ''}{'--compile-step ' if args.compile_step else ''}--out {out}`.\n"
+        f"{'--quick ' if args.quick else ''}{_step_flag(args.compile_step)}--out {out}`.\n"
     )
     return C.atomic_write_text(out / "throughput.md", "".join(md))
+
+
+def _step_flag(kind: str | None) -> str:
+    """The ``--compile-step`` flag that reproduces a run of step ``kind``."""
+    return {None: "", "compiled": "--compile-step ", "aot": "--compile-step aot "}[kind]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -343,7 +356,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per configuration before giving up")
     ap.add_argument("--out", type=Path, default=Path("results/throughput"))
     ap.add_argument("--quick", action="store_true", help="short timings (< 3 min in all)")
-    ap.add_argument("--compile-step", action="store_true", help="envs with compile_step=True (eadex.step_math)")
+    ap.add_argument(
+        "--compile-step",
+        nargs="?",
+        const="compiled",
+        default=None,
+        choices=("compiled", "aot"),
+        help="envs with compile_step=True (bare flag or 'compiled', eadex.step_math) or 'aot' (eadex.step_aot)",
+    )
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:

@@ -105,9 +105,11 @@ class EaDexEnv:
         torch_threads: sets ``torch.set_num_threads`` (process-wide) unless None; 1 is fastest for
             the env's small reward tensors next to a multi-threaded simulator.
         autoreset: reset finished envs inside :meth:`step` (True) or leave that to the caller.
-        compile_step: run the step's tensor math (:meth:`eadex.step_math.StepMath.post_step`)
-            through ``torch.compile``: several times less env overhead per step, ~20 s of
-            compilation when the process first builds an env of this shape; needs a C++ compiler.
+        compile_step: how the step's tensor math (:meth:`eadex.step_math.StepMath.post_step`)
+            runs: False (eager torch); True (``torch.compile``: several times less env overhead
+            per step, ~20 s of compilation when the process first builds an env of this shape);
+            ``"aot"`` (AOTInductor, :mod:`eadex.step_aot`: the least overhead per call, compiled
+            once per graph and kept on disk, ~2 s of export per env). Both need a C++ compiler.
         sim_workers: processes the backend's envs are split over (:func:`eadex.backends.make`);
             None = :func:`eadex.backends.auto_workers` (PyBullet and SAPIEN: one per core from 16
             envs on; MuJoCo steps in threads instead).
@@ -126,7 +128,7 @@ class EaDexEnv:
         mode: Mode = "train",
         torch_threads: int | None = 1,
         autoreset: bool = True,
-        compile_step: bool = False,
+        compile_step: bool | Literal["aot"] = False,
         sim_workers: int | None = None,
     ) -> None:
         if mode not in ("train", "replay"):
@@ -232,9 +234,9 @@ class EaDexEnv:
             contact_cols=contact_cols,
             max_episode_steps=self.max_episode_steps,
         )
-        self._post_step = torch.compile(self.math.post_step, dynamic=False) if compile_step else self.math.post_step
         self._last_targets = on(demo.qpos[np.zeros(n, dtype=np.int64)])  # (N, A) PD targets of the last step
         self.obs_dim = int(self._observe(self.view.state()).shape[1])
+        self._post_step = self._make_post_step(compile_step)
         self.assist = self._make_assist(full=True) if self.cfg.object_assist else None  # eadex.assist
 
     # ------------------------------------------------------------------ setup helpers
@@ -247,6 +249,35 @@ class EaDexEnv:
                 f"demo {demo.name!r}: qpos has {demo.qpos.shape[1]} columns, expected {a} "
                 f"(actuated joints {self.sim.actuated_joint_names[:3]}...)"
             )
+
+    def _make_post_step(self, kind: bool | str) -> Callable[..., dict[str, Any]]:
+        """The step math as ``compile_step`` says (eager, ``torch.compile`` or AOTInductor)."""
+        if kind is False:
+            return self.math.post_step
+        if kind is True:
+            return torch.compile(self.math.post_step, dynamic=False)  # type: ignore[return-value]
+        if kind == "aot":
+            from eadex.step_aot import AotPostStep
+
+            a = torch.zeros((self.num_envs, self.action_dim), dtype=torch.float64, device=self.device)
+            diverged = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+            ref_next = self.reference(1)
+            kp, contacts = self._reads()
+            state = self.view.state()
+            example = (state, diverged, kp, contacts, a, self._last_targets, ref_next, self.frame, self.stats.length)
+            return AotPostStep(self.math, (*example, self._weights))
+        raise ValueError(f"compile_step must be False, True or 'aot', got {kind!r}")
+
+    def _reads(self) -> tuple[Tensor | None, tuple[Tensor, Tensor, Tensor, Tensor] | None]:
+        """The backend reads the reward needs beside the state: keypoint link positions (N, K, 3)
+        (None unless the imitation reward compares keypoints) and the contact report's object
+        columns with the parts' poses (None unless the contact reward reads contacts)."""
+        kp = self.view.link_poses(self._kp_links)[0] if self.math.use_keypoints else None
+        contacts = None
+        if self.math.uses_contacts:  # the reward reads the object columns only
+            force, position = self.view.contacts(CONTACT_PARTS)
+            contacts = (force, position, *self.view.link_poses(CONTACT_PARTS))
+        return kp, contacts
 
     def set_assist_gains(self, gains: Any) -> None:
         """Object-assistance gains (:meth:`eadex.assist.ObjectAssist.set_gains`): a scale of the full
@@ -390,11 +421,7 @@ class EaDexEnv:
         self.frame = self.next_frame(1)
         self.stats.length += 1
 
-        kp = self.view.link_poses(self._kp_links)[0] if self.math.use_keypoints else None
-        contacts = None
-        if self.math.uses_contacts:  # the reward reads the object columns only
-            force, position = self.view.contacts(CONTACT_PARTS)
-            contacts = (force, position, *self.view.link_poses(CONTACT_PARTS))
+        kp, contacts = self._reads()
         state, length = self.view.state(), self.stats.length
         out = self._post_step(state, diverged, kp, contacts, a, targets, ref_next, self.frame, length, self._weights)
         bad, reward, terminated, truncated = out["bad"], out["reward"], out["terminated"], out["truncated"]

@@ -39,7 +39,7 @@ at the top level a finished env has no entries (mask False), as its info is its 
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from typing import Any, Literal, SupportsFloat
 
 import gymnasium
 import numpy as np
@@ -149,7 +149,7 @@ class EaDexGymEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         seed: int | None = None,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
-        compile_step: bool = False,
+        compile_step: bool | Literal["aot"] = False,
     ) -> None:
         _check_render_mode(render_mode)
         self.render_mode = render_mode
@@ -264,7 +264,7 @@ class EaDexVectorEnv(VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
         seed: int | None = None,
         torch_threads: int | None = 1,
         render_mode: str | None = None,
-        compile_step: bool = False,
+        compile_step: bool | Literal["aot"] = False,
     ) -> None:
         _check_render_mode(render_mode)
         if int(num_envs) < 1:

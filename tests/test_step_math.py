@@ -1,4 +1,5 @@
-"""The env's per-step tensor math (eadex.step_math): eager and compiled give the same rollout."""
+"""The env's per-step tensor math (eadex.step_math): eager, compiled and ahead-of-time compiled
+(eadex.step_aot) give the same rollout."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import pytest
 import torch
 
 from eadex.env import EaDexEnv
+from eadex.step_aot import AotPostStep, export_post_step
 from eadex.step_math import CONTACT_PARTS, StepMath
 
 
@@ -35,11 +37,16 @@ def _rollout(env: EaDexEnv, steps: int) -> tuple[list[np.ndarray], int]:
     return rec, ends
 
 
-def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change() -> None:
-    """``compile_step=True`` (torch.compile of StepMath.post_step) gives the eager rollout — obs,
-    rewards, every reward term (contacts and keypoints included: the built-in demo), terminations,
-    the object state and the episode statistics — over steps with auto-resets (60-step episodes)
-    and changing demo weights, called under inference mode, no_grad and neither in turn; the
+@pytest.mark.parametrize("kind", [True, "aot"])
+def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change(
+    kind: bool | str, tmp_path: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``compile_step=True`` (torch.compile of StepMath.post_step) and ``"aot"`` (AOTInductor,
+    eadex.step_aot) give the eager rollout — obs, rewards, every reward term (contacts and
+    keypoints included: the built-in demo), terminations, the object state and the episode
+    statistics — over steps with auto-resets (60-step episodes: each reset re-places that env's
+    demo reference in place, which the ahead-of-time program must read, not bake in) and
+    changing demo weights, called under inference mode, no_grad and neither in turn; the
     weights are a tensor input and the env makes ordinary tensors in every mode, so neither
     annealing nor the caller's mode recompiles anything."""
     from eadex.demo import builtin  # type: ignore[attr-defined]
@@ -47,24 +54,81 @@ def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change(
 
     demo = builtin.load("allegro", "box")
     assert demo.contact_pos is not None and demo.keypoints is not None
+    monkeypatch.setenv("EADEX_CACHE", str(tmp_path))  # a cold package cache
     kw = dict(backend="mujoco", hand="allegro", object="box", demo=demo, num_envs=3, seed=2)
     kw["config"] = TaskConfig(max_episode_steps=60)
     eager = EaDexEnv(**kw)  # type: ignore[arg-type]
-    fast = EaDexEnv(**kw, compile_step=True)  # type: ignore[arg-type]
+    fast = EaDexEnv(**kw, compile_step=kind)  # type: ignore[arg-type]
+    again = None
     try:
         assert fast.math.uses_contacts and fast.math.use_keypoints
         fast.reset(seed=5)
-        fast.step(torch.zeros(3, fast.action_dim, dtype=torch.float64))  # compiles
+        fast.step(torch.zeros(3, fast.action_dim, dtype=torch.float64))  # compiles (torch.compile)
         with torch._dynamo.config.patch(error_on_recompile=True):  # a recompilation would raise
             (want, ends), (got, _) = _rollout(eager, 150), _rollout(fast, 150)
+        if kind == "aot":
+            assert isinstance(fast._post_step, AotPostStep) and fast._post_step.compiled
+            again = EaDexEnv(**kw, compile_step="aot")  # type: ignore[arg-type]
+            assert isinstance(again._post_step, AotPostStep)
+            assert not again._post_step.compiled and again._post_step.path == fast._post_step.path  # from disk
+            got_again, _ = _rollout(again, 150)
+            assert all(np.array_equal(a, b) for a, b in zip(got, got_again, strict=True))
+            _refuses_calls_unlike_its_export(fast)
     finally:
-        eager.close()
-        fast.close()
+        for env in (eager, fast, again):
+            if env is not None:
+                env.close()
     assert ends >= 6, "the rollout should cross episode ends"
     assert len(want) == len(got)
     for w, g in zip(want, got, strict=True):
         assert w.shape == g.shape and w.dtype == g.dtype
         np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
+
+
+def _example(env: EaDexEnv) -> tuple:
+    """The arguments of a post_step call on ``env``'s current state."""
+    a = torch.zeros(env.num_envs, env.action_dim, dtype=torch.float64)
+    dv = torch.zeros(env.num_envs, dtype=torch.bool)
+    kp, contacts = env._reads()
+    args = (env._last_targets, env.reference(1), env.frame, env.stats.length, env._weights)
+    return (env.view.state(), dv, kp, contacts, a, *args)
+
+
+def _refuses_calls_unlike_its_export(env: EaDexEnv) -> None:
+    """The ahead-of-time step runs only calls shaped like the one it was exported from (its code
+    assumes the exported shapes): contacts that vanish, or a state of another batch size, are
+    errors naming the mismatch; an unknown ``compile_step`` is an error."""
+    step = env._post_step
+    state, dv, kp, contacts, a, *args = _example(env)
+    assert set(step(state, dv, kp, contacts, a, *args)) >= {"obs", "reward", "terms"}
+    with pytest.raises(ValueError, match="keypoints or contacts"):
+        step(state, dv, kp, None, a, *args)
+    half = type(state)(**{k: v[:1] for k, v in vars(state).items()})
+    with pytest.raises(ValueError, match="shape"):
+        step(half, dv, kp, contacts, a, *args)
+    with pytest.raises(ValueError, match="compile_step"):
+        env._make_post_step("jit")
+
+
+def test_aot_cache_key_follows_the_graph_not_the_process() -> None:
+    """The package cache's key (eadex.step_aot) is the exported program: the same task in another
+    env gives the same key (a package is reused across processes), while a changed task setting,
+    batch size or demo reference structure gives another (a stale package is never loaded)."""
+    from eadex.rewards.config import RewardConfig
+    from eadex.task import TaskConfig
+
+    def key(**kw: object) -> str:
+        env = EaDexEnv(backend="mujoco", hand="allegro", object="box", **kw)  # type: ignore[arg-type]
+        try:
+            return export_post_step(env.math, _example(env))[1]
+        finally:
+            env.close()
+
+    base = key(num_envs=2)
+    assert key(num_envs=2, seed=7) == base
+    assert key(num_envs=2, config=TaskConfig(obs_clip=4.0)) != base
+    assert key(num_envs=2, config=TaskConfig(rewards=RewardConfig(beta_pos=3.0))) != base
+    assert key(num_envs=3) != base
 
 
 def test_step_math_rejects_a_non_positive_joint_range() -> None:

@@ -1,0 +1,192 @@
+"""The env's per-step math ahead of time: :meth:`~eadex.step_math.StepMath.post_step` through
+AOTInductor, compiled once per graph and kept on disk (``EaDexEnv(compile_step="aot")``).
+
+Why. ``torch.compile`` removes the ~900 eager operator calls of a step but keeps a Python
+wrapper (guards, AOTAutograd, output allocation) of ≥ 78 µs per call and recompiles in every
+new process (~20 s). At one env that wrapper and Python are most of the step: the real
+``post_step`` took 371–385 µs through ``torch.compile`` against 66 µs through AOTInductor's
+``loader.run`` on a flat tensor list (``benchmarks/README.md``, "What a 1-env step at ≥ 0.5 ×
+raw would take"). This module is that ``loader.run`` path, with what makes it safe to use:
+
+* **Nothing mutable is baked in.** ``torch.export`` copies a tensor that the traced code reads
+  from an object into the program as a constant. The demo reference changes in place at every
+  reset (:meth:`eadex.reference.DemoReference.place`), so every tensor attribute of the
+  :class:`~eadex.step_math.StepMath` and of its reference is an *input* of the exported program
+  (re-read at every call), not a constant. What is baked in is structure: shapes, dtypes, the
+  task's scalar settings, constant index ranges (slices), which reward inputs exist.
+* **The cache key is the program.** The package's file name is a SHA-256 of the exported graph
+  (its code, with every placeholder's shape, dtype and stride), the remaining constants' bytes,
+  torch's version and the device. Any change to the math, a setting or a shape is another
+  graph and so another package; an unchanged graph reuses the package across processes. Export
+  takes ~2 s per env; compiling a new graph 15–35 s on 2 cores.
+* **Fixed layouts.** AOTInductor's code assumes the strides it was compiled for, so every input
+  is made contiguous (a no-op for the env's tensors) at export and at every call; a shape or
+  structure (``None`` keypoints or contacts) other than the exported one is an error.
+
+The package is native code (a shared library) that this process loads: the cache folder
+(:func:`eadex.paths.cache_dir`, ``aot_step/``) must be as trusted as the installed packages,
+like TorchInductor's own cache. Packages are written atomically (temp file, rename).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import os
+import tempfile
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+from torch.utils import _pytree as pytree
+
+from eadex.backends.device_view import StateTensors
+from eadex.io import fsync_folder
+from eadex.paths import cache_dir
+from eadex.step_math import StepMath
+
+_STATE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(StateTensors))
+
+
+def _tensor_attrs(obj: object) -> tuple[str, ...]:
+    """Names of ``obj``'s tensor-valued attributes (what the exported program takes as inputs)."""
+    return tuple(k for k, v in vars(obj).items() if isinstance(v, Tensor))
+
+
+def _rest_leaves(rest: tuple[Any, ...]) -> list[Tensor]:
+    """The tensors of ``post_step``'s arguments after the state, in pytree order (None has none)."""
+    out: list[Tensor] = []
+    for x in rest:
+        if isinstance(x, Tensor):
+            out.append(x)
+        elif isinstance(x, tuple):
+            out.extend(x)
+    return out
+
+
+def _structure(rest: tuple[Any, ...]) -> tuple[str, ...]:
+    """Which of the rest arguments are a tensor, a tuple of k tensors or None (the exported shape)."""
+    return tuple("t" if isinstance(x, Tensor) else "none" if x is None else f"tuple{len(x)}" for x in rest)
+
+
+class _Traced(torch.nn.Module):
+    """``math.post_step`` with the tensor attributes of ``math`` and ``math.ref`` as inputs."""
+
+    def __init__(self, math: StepMath, math_keys: tuple[str, ...], ref_keys: tuple[str, ...]) -> None:
+        super().__init__()
+        self.math, self.math_keys, self.ref_keys = math, math_keys, ref_keys
+
+    def forward(
+        self, math_t: tuple[Tensor, ...], ref_t: tuple[Tensor, ...], state_t: tuple[Tensor, ...], rest: tuple[Any, ...]
+    ) -> dict[str, Any]:
+        m, r = copy.copy(self.math), copy.copy(self.math.ref)
+        for k, v in zip(self.math_keys, math_t, strict=True):
+            setattr(m, k, v)
+        for k, v in zip(self.ref_keys, ref_t, strict=True):
+            setattr(r, k, v)
+        m.ref = r
+        return m.post_step(StateTensors(*state_t), *rest)
+
+
+def _graph_key(ep: torch.export.ExportedProgram, leaves: list[Tensor]) -> str:
+    """SHA-256 of what the compiled code depends on (module docstring)."""
+    h = hashlib.sha256()
+    h.update(torch.__version__.encode())
+    h.update(ep.graph_module.print_readable(print_output=False, include_stride=True, include_device=True).encode())
+    h.update(repr(ep.call_spec.in_spec).encode() + repr(ep.call_spec.out_spec).encode())
+    for t in leaves:
+        h.update(f"{tuple(t.shape)}{t.stride()}{t.dtype}{t.device}".encode())
+    for name, c in sorted(ep.constants.items()):
+        h.update(name.encode())
+        if isinstance(c, Tensor):
+            h.update(c.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:32]
+
+
+def export_post_step(math: StepMath, example: tuple[Any, ...]) -> tuple[torch.export.ExportedProgram, str]:
+    """``math.post_step`` exported with every tensor attribute of ``math`` and ``math.ref`` as an
+    input (module docstring), for the arguments ``example`` of one call; and its cache key."""
+    mk, rk = _tensor_attrs(math), _tensor_attrs(math.ref)
+    state, rest = example[0], tuple(example[1:])
+    inputs = (
+        tuple(getattr(math, k).contiguous() for k in mk),
+        tuple(getattr(math.ref, k).contiguous() for k in rk),
+        tuple(getattr(state, k).contiguous() for k in _STATE_FIELDS),
+        tuple(pytree.tree_map(lambda t: t.contiguous(), rest)),
+    )
+    with torch.no_grad():
+        ep = torch.export.export(_Traced(math, mk, rk), inputs, strict=False)
+    return ep, _graph_key(ep, pytree.tree_leaves(inputs))
+
+
+class AotPostStep:
+    """``math.post_step`` through an AOTInductor package (module docstring); call it as
+    :meth:`~eadex.step_math.StepMath.post_step`.
+
+    Args:
+        math: the env's step math (its tensors are read at every call).
+        example: the arguments of one ``post_step`` call (the structure and shapes every later
+            call must have).
+        folder: where packages are kept (default ``cache_dir() / "aot_step"``).
+
+    Attributes:
+        path: the package file. compiled: whether this call compiled it (False: loaded from disk).
+    """
+
+    def __init__(self, math: StepMath, example: tuple[Any, ...], folder: Path | None = None) -> None:
+        self.math = math
+        self._math_keys, self._ref_keys = _tensor_attrs(math), _tensor_attrs(math.ref)
+        state, rest = example[0], tuple(example[1:])
+        self._structure = _structure(rest)
+        ep, key = export_post_step(math, example)
+        leaves = self._leaves(state, rest)
+        self._shapes = [t.shape for t in leaves]
+        if len(leaves) != len(ep.graph_signature.user_inputs):
+            raise RuntimeError("AotPostStep: the flat input list does not match the exported program's")
+        folder = folder if folder is not None else cache_dir() / "aot_step"
+        folder.mkdir(parents=True, exist_ok=True)
+        self.path = folder / f"post_step_{key}.pt2"
+        self.compiled = not self.path.exists()
+        if self.compiled:
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".pt2", dir=folder)
+            os.close(fd)
+            try:
+                torch._inductor.aoti_compile_and_package(ep, package_path=tmp)
+                os.replace(tmp, self.path)
+                fsync_folder(folder)
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+        self._loader = torch._inductor.aoti_load_package(str(self.path)).loader
+        # the output dict's layout: unflatten the positions 0..k-1 once, then index at every call
+        spec = ep.call_spec.out_spec
+        if spec is None:
+            raise RuntimeError("AotPostStep: the exported program has no output spec")
+        layout = pytree.tree_unflatten(list(range(spec.num_leaves)), spec)
+        self._top = [(k, v) for k, v in layout.items() if not isinstance(v, dict)]
+        self._nested = [(k, list(v.items())) for k, v in layout.items() if isinstance(v, dict)]
+
+    def _leaves(self, state: StateTensors, rest: tuple[Any, ...]) -> list[Tensor]:
+        m, r = self.math, self.math.ref
+        out = [getattr(m, k) for k in self._math_keys]
+        out += [getattr(r, k) for k in self._ref_keys]
+        out += [getattr(state, k) for k in _STATE_FIELDS]
+        out += _rest_leaves(rest)
+        return [t.contiguous() for t in out]
+
+    def __call__(self, state: StateTensors, *rest: Any) -> dict[str, Any]:
+        if _structure(rest) != self._structure:
+            raise ValueError(
+                f"AotPostStep: arguments {_structure(rest)} differ from the exported {self._structure} "
+                "(keypoints or contacts appeared or vanished)"
+            )
+        leaves = self._leaves(state, rest)
+        if [t.shape for t in leaves] != self._shapes:
+            raise ValueError("AotPostStep: an input's shape differs from the exported program's")
+        flat = self._loader.run(leaves)
+        out: dict[str, Any] = {k: flat[i] for k, i in self._top}
+        for k, items in self._nested:
+            out[k] = {kk: flat[i] for kk, i in items}
+        return out
