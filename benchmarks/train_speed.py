@@ -28,9 +28,10 @@ the GIL held; ``eadex/backends/subproc.py``); the ``sim workers`` column says ho
 
 ``--update-threads`` (``TrainConfig.update_threads``, default 1; 0 = every core) gives one row per
 value: the rollout always runs on one torch thread, the PPO update on that many. ``--step eager
-compiled`` gives one row per env step kind (``TrainConfig.compile_step``: the env's per-step
-tensor math through ``torch.compile``, :mod:`eadex.step_math`; it compiles in the warm-up
-iteration, which is not counted).
+compiled aot`` gives one row per env step kind (``TrainConfig.compile_step``: the env's per-step
+tensor math eager, through ``torch.compile`` (:mod:`eadex.step_math`; it compiles in the warm-up
+iteration, which is not counted) or through AOTInductor (:mod:`eadex.step_aot`; compiled when the
+trainer builds its envs, or loaded from the disk cache, before any timing)).
 
 For ``mujoco_warp`` the ``device`` column names the Warp device (``cpu`` here, ``cuda:0 (<GPU>)``
 on a GPU) and raw = ``mujoco_warp.step`` × substeps on all worlds (see ``throughput.py``).
@@ -98,7 +99,7 @@ def measure(
             demo_path=str(demo_path),
             annealing=ann,
             update_threads=update_threads,
-            compile_step=step == "compiled",
+            compile_step={"eager": False, "compiled": True, "aot": "aot"}[step],
             sim_workers=sim_workers,
         )
         with C.quiet_stdout():
@@ -171,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         "--update-threads", type=int, nargs="+", default=[1], help="PPO-update torch threads per row (0: every core)"
     )
     ap.add_argument(
-        "--step", nargs="+", choices=("eager", "compiled"), default=["eager"], help="env step kinds, a row each"
+        "--step", nargs="+", choices=("eager", "compiled", "aot"), default=["eager"], help="env step kinds, a row each"
     )
     ap.add_argument(
         "--sim-workers",

@@ -254,6 +254,10 @@ def _scalar_converter(tp: Any) -> Callable[[str], Any]:
                 for a in get_args(inner):
                     if str(a) == s:
                         return a
+                if any(isinstance(a, bool) for a in get_args(inner)):  # e.g. Literal[False, True, "aot"]
+                    b = _parse_bool(s)
+                    if b in get_args(inner):
+                        return b
                 raise ValueError
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {_describe(tp)}, got {s!r}") from None
@@ -367,6 +371,9 @@ def _add_field(
             kw["metavar"] = "{true,false}"
         elif get_origin(inner) is Literal:
             kw["choices"] = list(get_args(inner))
+            if any(a is True for a in get_args(inner)):  # a bare flag means True, as for a bool
+                kw["nargs"] = "?"
+                kw["const"] = True
     if o.type is not None:
         kw["type"] = o.type
     if o.choices is not None:

@@ -301,9 +301,11 @@ class TrainConfig:
             machine. More threads shorten the update (``benchmarks/train_speed.py`` measures it)
             but change the floating-point summation order, so a run is bit-reproducible only at
             the same value.
-        compile_step: run the env's per-step tensor math through ``torch.compile``
-            (:mod:`eadex.step_math`): the same numbers, several times less env overhead per step,
-            ~20 s of compilation per env shape (training and evaluation envs); needs a C++ compiler.
+        compile_step: how the env's per-step tensor math runs (``EaDexEnv(compile_step=)``):
+            False (eager); True (``torch.compile``, :mod:`eadex.step_math`: the same numbers,
+            several times less env overhead per step, ~20 s of compilation per env shape and
+            process); ``"aot"`` (AOTInductor, :mod:`eadex.step_aot`: less overhead still, compiled
+            once per graph and kept on disk). Both need a C++ compiler.
         sim_workers: processes the backend's envs are split over (``EaDexEnv(sim_workers=)``);
             0 = :func:`eadex.backends.auto_workers` (PyBullet and SAPIEN: one per core from 16
             envs on; MuJoCo: in-process threads). The numbers are the same for every value.
@@ -327,7 +329,7 @@ class TrainConfig:
     logger_project: str = "eadex"
     video_every: int = 0
     update_threads: int = 1
-    compile_step: bool = False
+    compile_step: Literal[False, True, "aot"] = False
     sim_workers: int = 0
 
     def __post_init__(self) -> None:
@@ -339,7 +341,8 @@ class TrainConfig:
         for n in ("video_every", "update_threads", "sim_workers"):
             v = getattr(self, n)
             _check(c, n, v, isinstance(v, int) and not isinstance(v, bool) and v >= 0, ">= 0")
-        _check(c, "compile_step", self.compile_step, isinstance(self.compile_step, bool), "True or False")
+        ok = self.compile_step is True or self.compile_step is False or self.compile_step == "aot"
+        _check(c, "compile_step", self.compile_step, ok, "True, False or 'aot'")
         t = self.time_limit_s
         _check(c, "time_limit_s", t, t is None or (isinstance(t, int | float) and t > 0), "None or a number > 0")
         names = Logger.__args__  # type: ignore[attr-defined]

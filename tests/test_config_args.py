@@ -230,3 +230,26 @@ def test_every_field_of_the_run_config_is_a_flag() -> None:
     # the legacy spellings still work
     ns = p.parse_args(["--demo", "d.npz", "--time-limit", "30", "--num-envs", "4"])
     assert ca.overrides(ns) == {"demo_path": "d.npz", "time_limit_s": 30.0, "num_envs": 4}
+
+
+def test_a_literal_with_booleans_reads_like_a_bool_flag_and_takes_its_words() -> None:
+    """``Literal[False, True, "aot"]`` (``TrainConfig.compile_step``): a bare flag means True,
+    the boolean words read as False/True, the string member by name; anything else is refused,
+    on the command line and in JSON (where 1 is not True)."""
+
+    @dataclass(frozen=True)
+    class Step:
+        """Attributes: kind: how the step runs."""
+
+        kind: Literal[False, True, "aot"] = False
+
+    p = argparse.ArgumentParser(prog="t", exit_on_error=False)
+    ca.add_arguments(p, Step)
+    read = [
+        ca.build(Step, ca.overrides(p.parse_args(a))).kind for a in (["--kind"], ["--kind", "off"], ["--kind", "aot"])
+    ]
+    assert read == [True, False, "aot"]
+    with pytest.raises(argparse.ArgumentError):
+        p.parse_args(["--kind", "jit"])
+    with pytest.raises(ValueError, match="kind"):
+        ca.build(Step, {"kind": 1})
