@@ -141,8 +141,10 @@ class AotPostStep:
         state, rest = example[0], tuple(example[1:])
         self._structure = _structure(rest)
         ep, key = export_post_step(math, example)
+        self._const: list[Tensor] = []  # the math's and reference's tensors, contiguous (see _leaves)
+        self._nconst = len(self._math_keys) + len(self._ref_keys)
         leaves = self._leaves(state, rest)
-        self._shapes = [t.shape for t in leaves]
+        self._shapes = [t.shape for t in leaves[self._nconst :]]
         if len(leaves) != len(ep.graph_signature.user_inputs):
             raise RuntimeError("AotPostStep: the flat input list does not match the exported program's")
         folder = folder if folder is not None else cache_dir() / "aot_step"
@@ -169,12 +171,18 @@ class AotPostStep:
         self._nested = [(k, list(v.items())) for k, v in layout.items() if isinstance(v, dict)]
 
     def _leaves(self, state: StateTensors, rest: tuple[Any, ...]) -> list[Tensor]:
+        """The program's flat inputs: the math's and reference's tensors, then this call's. The
+        former are reused between calls while every attribute still holds the same (contiguous)
+        tensor: the reference changes in place, so the tensor seen is the live one; a
+        non-contiguous attribute is copied afresh at every call."""
         m, r = self.math, self.math.ref
-        out = [getattr(m, k) for k in self._math_keys]
-        out += [getattr(r, k) for k in self._ref_keys]
-        out += [getattr(state, k) for k in _STATE_FIELDS]
-        out += _rest_leaves(rest)
-        return [t.contiguous() for t in out]
+        now = [getattr(m, k) for k in self._math_keys] + [getattr(r, k) for k in self._ref_keys]
+        const = self._const
+        if len(now) != len(const) or any(a is not b for a, b in zip(now, const, strict=True)):
+            const = [t.contiguous() for t in now]
+            self._const = const if all(a is b for a, b in zip(now, const, strict=True)) else []
+        call = [getattr(state, k) for k in _STATE_FIELDS] + _rest_leaves(rest)
+        return const + [t.contiguous() for t in call]
 
     def __call__(self, state: StateTensors, *rest: Any) -> dict[str, Any]:
         if _structure(rest) != self._structure:
@@ -183,7 +191,7 @@ class AotPostStep:
                 "(keypoints or contacts appeared or vanished)"
             )
         leaves = self._leaves(state, rest)
-        if [t.shape for t in leaves] != self._shapes:
+        if [t.shape for t in leaves[self._nconst :]] != self._shapes:
             raise ValueError("AotPostStep: an input's shape differs from the exported program's")
         flat = self._loader.run(leaves)
         out: dict[str, Any] = {k: flat[i] for k, i in self._top}
