@@ -254,9 +254,9 @@ def _scalar_converter(tp: Any) -> Callable[[str], Any]:
                 for a in get_args(inner):
                     if str(a) == s:
                         return a
-                if any(isinstance(a, bool) for a in get_args(inner)):  # e.g. Literal[False, True, "aot"]
-                    b = _parse_bool(s)
-                    if b in get_args(inner):
+                v = s.strip().lower()  # e.g. Literal[False, True, "aot"]: the boolean words too
+                for b, words in ((True, _TRUE), (False, _FALSE)):
+                    if v in words and any(a is b for a in get_args(inner)):
                         return b
                 raise ValueError
         except ValueError:

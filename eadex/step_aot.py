@@ -15,13 +15,19 @@ raw would take"). This module is that ``loader.run`` path, with what makes it sa
   (re-read at every call), not a constant. What is baked in is structure: shapes, dtypes, the
   task's scalar settings, constant index ranges (slices), which reward inputs exist.
 * **The cache key is the program.** The package's file name is a SHA-256 of the exported graph
-  (its code, with every placeholder's shape, dtype and stride), the remaining constants' bytes,
-  torch's version and the device. Any change to the math, a setting or a shape is another
-  graph and so another package; an unchanged graph reuses the package across processes. Export
-  takes ~2 s per env; compiling a new graph 15–35 s on 2 cores.
+  (its code, with every placeholder's shape, dtype and stride, without source locations), the
+  remaining constants' bytes, torch's version and the build target (below). Any change to the
+  math, a setting or a shape is another graph and so another package; an unchanged graph reuses
+  the package across processes and checkouts. Export takes ~2 s per env; compiling a new graph
+  15–35 s on 2 cores.
 * **Fixed layouts.** AOTInductor's code assumes the strides it was compiled for, so every input
-  is made contiguous (a no-op for the env's tensors) at export and at every call; a shape or
-  structure (``None`` keypoints or contacts) other than the exported one is an error.
+  is made contiguous (a no-op for most of the env's tensors) at export and at every call; a
+  shape, dtype, device or structure (``None`` keypoints or contacts) other than the exported one
+  is an error (the generated code checks none of them itself).
+* **The machine is part of the key.** The code is compiled for this CPU's vector ISA
+  (``-march=native``) and this process's torch thread count, and on CUDA for the GPU's compute
+  capability; all three go into the key, so a cache shared between machines does not hand an
+  AVX-512 package to an AVX2 one.
 
 The package is native code (a shared library) that this process loads: the cache folder
 (:func:`eadex.paths.cache_dir`, ``aot_step/``) must be as trusted as the installed packages,
@@ -33,6 +39,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import os
+import platform
 import tempfile
 from dataclasses import fields
 from pathlib import Path
@@ -43,7 +50,7 @@ from torch import Tensor
 from torch.utils import _pytree as pytree
 
 from eadex.backends.device_view import StateTensors
-from eadex.io import fsync_folder
+from eadex.io import chmod_usual, fsync_folder
 from eadex.paths import cache_dir
 from eadex.step_math import StepMath
 
@@ -90,11 +97,25 @@ class _Traced(torch.nn.Module):
         return m.post_step(StateTensors(*state_t), *rest)
 
 
+def _build_target(leaves: list[Tensor]) -> str:
+    """What the generated code is specialised for besides the graph: the machine's vector ISA
+    (it is compiled with ``-march=native``), the threads its parallel loops were split for, and on
+    CUDA the devices' compute capability."""
+    from torch._inductor.cpu_vec_isa import pick_vec_isa
+
+    parts = [platform.machine(), str(pick_vec_isa()), f"threads={torch.get_num_threads()}"]
+    for d in sorted({t.device for t in leaves if t.device.type == "cuda"}, key=str):
+        parts.append(f"{d}:sm{torch.cuda.get_device_capability(d)}")
+    return " ".join(parts)
+
+
 def _graph_key(ep: torch.export.ExportedProgram, leaves: list[Tensor]) -> str:
     """SHA-256 of what the compiled code depends on (module docstring)."""
     h = hashlib.sha256()
-    h.update(torch.__version__.encode())
-    h.update(ep.graph_module.print_readable(print_output=False, include_stride=True, include_device=True).encode())
+    h.update(torch.__version__.encode() + _build_target(leaves).encode())
+    code = ep.graph_module.print_readable(print_output=False, include_stride=True, include_device=True)
+    # without the source locations (``# File: ...``): another checkout is the same program
+    h.update("\n".join(ln for ln in code.splitlines() if not ln.lstrip().startswith("# File:")).encode())
     h.update(repr(ep.call_spec.in_spec).encode() + repr(ep.call_spec.out_spec).encode())
     for t in leaves:
         h.update(f"{tuple(t.shape)}{t.stride()}{t.dtype}{t.device}".encode())
@@ -144,7 +165,7 @@ class AotPostStep:
         self._const: list[Tensor] = []  # the math's and reference's tensors, contiguous (see _leaves)
         self._nconst = len(self._math_keys) + len(self._ref_keys)
         leaves = self._leaves(state, rest)
-        self._shapes = [t.shape for t in leaves[self._nconst :]]
+        self._kinds = [(t.shape, t.dtype, t.device) for t in leaves]  # what the code was compiled for
         if len(leaves) != len(ep.graph_signature.user_inputs):
             raise RuntimeError("AotPostStep: the flat input list does not match the exported program's")
         folder = folder if folder is not None else cache_dir() / "aot_step"
@@ -156,6 +177,7 @@ class AotPostStep:
             os.close(fd)
             try:
                 torch._inductor.aoti_compile_and_package(ep, package_path=tmp)
+                chmod_usual(tmp, 0o666)  # mkstemp's 0600 would keep the package from other users
                 os.replace(tmp, self.path)
                 fsync_folder(folder)
             finally:
@@ -167,8 +189,14 @@ class AotPostStep:
         if spec is None:
             raise RuntimeError("AotPostStep: the exported program has no output spec")
         layout = pytree.tree_unflatten(list(range(spec.num_leaves)), spec)
-        self._top = [(k, v) for k, v in layout.items() if not isinstance(v, dict)]
-        self._nested = [(k, list(v.items())) for k, v in layout.items() if isinstance(v, dict)]
+        if not isinstance(layout, dict) or not all(
+            isinstance(v, int) or (isinstance(v, dict) and all(isinstance(i, int) for i in v.values()))
+            for v in layout.values()
+        ):
+            raise RuntimeError("AotPostStep: post_step must return a dict of tensors and dicts of tensors")
+        self._layout: list[tuple[str, int | list[tuple[str, int]]]] = [
+            (k, v if isinstance(v, int) else list(v.items())) for k, v in layout.items()
+        ]
 
     def _leaves(self, state: StateTensors, rest: tuple[Any, ...]) -> list[Tensor]:
         """The program's flat inputs: the math's and reference's tensors, then this call's. The
@@ -181,8 +209,22 @@ class AotPostStep:
         if len(now) != len(const) or any(a is not b for a, b in zip(now, const, strict=True)):
             const = [t.contiguous() for t in now]
             self._const = const if all(a is b for a, b in zip(now, const, strict=True)) else []
+            if hasattr(self, "_kinds"):  # (re)built: the math's tensors must still be what was exported
+                self._check(const, 0)
         call = [getattr(state, k) for k in _STATE_FIELDS] + _rest_leaves(rest)
         return const + [t.contiguous() for t in call]
+
+    def _check(self, tensors: list[Tensor], first: int) -> None:
+        """Each of ``tensors`` (the inputs from position ``first`` on) has the shape, dtype and device
+        the program was compiled for: its code assumes them and checks none (AOTInductor's own
+        input checks are off by default)."""
+        for i, t in enumerate(tensors, start=first):
+            if (t.shape, t.dtype, t.device) != self._kinds[i]:
+                shape, dtype, device = self._kinds[i]
+                raise ValueError(
+                    f"AotPostStep: input {i} is {tuple(t.shape)} {t.dtype} on {t.device}, the exported program "
+                    f"takes {tuple(shape)} {dtype} on {device}"
+                )
 
     def __call__(self, state: StateTensors, *rest: Any) -> dict[str, Any]:
         if _structure(rest) != self._structure:
@@ -191,10 +233,6 @@ class AotPostStep:
                 "(keypoints or contacts appeared or vanished)"
             )
         leaves = self._leaves(state, rest)
-        if [t.shape for t in leaves[self._nconst :]] != self._shapes:
-            raise ValueError("AotPostStep: an input's shape differs from the exported program's")
+        self._check(leaves[self._nconst :], self._nconst)
         flat = self._loader.run(leaves)
-        out: dict[str, Any] = {k: flat[i] for k, i in self._top}
-        for k, items in self._nested:
-            out[k] = {kk: flat[i] for kk, i in items}
-        return out
+        return {k: flat[i] if isinstance(i, int) else {kk: flat[j] for kk, j in i} for k, i in self._layout}

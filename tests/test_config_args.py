@@ -249,7 +249,7 @@ def test_a_literal_with_booleans_reads_like_a_bool_flag_and_takes_its_words() ->
         ca.build(Step, ca.overrides(p.parse_args(a))).kind for a in (["--kind"], ["--kind", "off"], ["--kind", "aot"])
     ]
     assert read == [True, False, "aot"]
-    with pytest.raises(argparse.ArgumentError):
+    with pytest.raises(argparse.ArgumentError, match="'aot'"):  # the message names every choice
         p.parse_args(["--kind", "jit"])
     with pytest.raises(ValueError, match="kind"):
         ca.build(Step, {"kind": 1})

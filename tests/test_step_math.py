@@ -104,8 +104,10 @@ def _refuses_calls_unlike_its_export(env: EaDexEnv) -> None:
     with pytest.raises(ValueError, match="keypoints or contacts"):
         step(state, dv, kp, None, a, *args)
     half = type(state)(**{k: v[:1] for k, v in vars(state).items()})
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ValueError, match="exported program takes"):
         step(half, dv, kp, contacts, a, *args)
+    with pytest.raises(ValueError, match="float32"):  # the weights in another dtype
+        step(state, dv, kp, contacts, a, *args[:-1], args[-1].float())
     with pytest.raises(ValueError, match="compile_step"):
         env._make_post_step("jit")
 
@@ -113,15 +115,17 @@ def _refuses_calls_unlike_its_export(env: EaDexEnv) -> None:
 def test_aot_cache_key_follows_the_graph_not_the_process() -> None:
     """The package cache's key (eadex.step_aot) is the exported program: the same task in another
     env gives the same key (a package is reused across processes), while a changed task setting,
-    batch size or demo reference structure gives another (a stale package is never loaded)."""
+    batch size or thread count gives another (a stale package is never loaded)."""
     from eadex.rewards.config import RewardConfig
     from eadex.task import TaskConfig
 
-    def key(**kw: object) -> str:
+    def key(threads: int = 1, **kw: object) -> str:
         env = EaDexEnv(backend="mujoco", hand="allegro", object="box", **kw)  # type: ignore[arg-type]
         try:
+            torch.set_num_threads(threads)  # the generated code's parallel loops are split for it
             return export_post_step(env.math, _example(env))[1]
         finally:
+            torch.set_num_threads(1)
             env.close()
 
     base = key(num_envs=2)
@@ -129,6 +133,7 @@ def test_aot_cache_key_follows_the_graph_not_the_process() -> None:
     assert key(num_envs=2, config=TaskConfig(obs_clip=4.0)) != base
     assert key(num_envs=2, config=TaskConfig(rewards=RewardConfig(beta_pos=3.0))) != base
     assert key(num_envs=3) != base
+    assert key(num_envs=2, threads=2) != base
 
 
 def test_step_math_rejects_a_non_positive_joint_range() -> None:
