@@ -41,6 +41,7 @@ import hashlib
 import os
 import platform
 import tempfile
+import warnings
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -176,7 +177,9 @@ class AotPostStep:
             fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".pt2", dir=folder)
             os.close(fd)
             try:
-                torch._inductor.aoti_compile_and_package(ep, package_path=tmp)
+                with warnings.catch_warnings():  # torch's own use of its deprecated LeafSpec check
+                    warnings.filterwarnings("ignore", r".*isinstance\(treespec, LeafSpec\)", FutureWarning)
+                    torch._inductor.aoti_compile_and_package(ep, package_path=tmp)
                 chmod_usual(tmp, 0o666)  # mkstemp's 0600 would keep the package from other users
                 os.replace(tmp, self.path)
                 fsync_folder(folder)
