@@ -27,6 +27,16 @@ def cache_dir() -> Path:
     return base
 
 
+#: the file names of those packages (``post_step_<key>.pt2``)
+AOT_STEP_GLOB = "post_step_*.pt2"
+
+
+def aot_step_dir() -> Path:
+    """Where the env's ahead-of-time compiled step packages are kept (:mod:`eadex.step_aot`),
+    named as :data:`AOT_STEP_GLOB`."""
+    return cache_dir() / "aot_step"
+
+
 def shared_dir() -> Path | None:
     """The shared test-data folder from env ``EADEX_SHARED``, or None when it is not set/present."""
     env = os.environ.get("EADEX_SHARED")

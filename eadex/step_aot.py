@@ -30,8 +30,10 @@ raw would take"). This module is that ``loader.run`` path, with what makes it sa
   AVX-512 package to an AVX2 one.
 
 The package is native code (a shared library) that this process loads: the cache folder
-(:func:`eadex.paths.cache_dir`, ``aot_step/``) must be as trusted as the installed packages,
-like TorchInductor's own cache. Packages are written atomically (temp file, rename).
+(:func:`eadex.paths.aot_step_dir`) must be as trusted as the installed packages, like
+TorchInductor's own cache. Packages are written atomically (temp file, rename). Each is ~2.5 MB;
+the folder keeps the :data:`MAX_PACKAGES` most recently used (a load marks a package used), and a
+new package prunes the rest (:func:`prune`). ``eadex info`` says how many there are.
 """
 
 from __future__ import annotations
@@ -52,10 +54,28 @@ from torch.utils import _pytree as pytree
 
 from eadex.backends.device_view import StateTensors
 from eadex.io import chmod_usual, fsync_folder
-from eadex.paths import cache_dir
+from eadex.paths import AOT_STEP_GLOB, aot_step_dir
 from eadex.step_math import StepMath
 
 _STATE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(StateTensors))
+#: packages the cache folder keeps: the most recently used (~2.5 MB each)
+MAX_PACKAGES = 64
+
+
+def prune(folder: Path, keep: int = MAX_PACKAGES) -> list[Path]:
+    """Delete the packages in ``folder`` beyond the ``keep`` most recently used (modification
+    time: written or loaded); returns those deleted. A package another process deletes meanwhile
+    is skipped."""
+    stamped = []
+    for p in folder.glob(AOT_STEP_GLOB):
+        try:
+            stamped.append((p.stat().st_mtime, p))
+        except FileNotFoundError:
+            continue
+    gone = [p for _, p in sorted(stamped, reverse=True)[keep:]]
+    for p in gone:
+        p.unlink(missing_ok=True)
+    return gone
 
 
 def _tensor_attrs(obj: object) -> tuple[str, ...]:
@@ -151,7 +171,7 @@ class AotPostStep:
         math: the env's step math (its tensors are read at every call).
         example: the arguments of one ``post_step`` call (the structure and shapes every later
             call must have).
-        folder: where packages are kept (default ``cache_dir() / "aot_step"``).
+        folder: where packages are kept (default :func:`eadex.paths.aot_step_dir`).
 
     Attributes:
         path: the package file. compiled: whether this call compiled it (False: loaded from disk).
@@ -169,10 +189,14 @@ class AotPostStep:
         self._kinds = [(t.shape, t.dtype, t.device) for t in leaves]  # what the code was compiled for
         if len(leaves) != len(ep.graph_signature.user_inputs):
             raise RuntimeError("AotPostStep: the flat input list does not match the exported program's")
-        folder = folder if folder is not None else cache_dir() / "aot_step"
+        folder = folder if folder is not None else aot_step_dir()
         folder.mkdir(parents=True, exist_ok=True)
-        self.path = folder / f"post_step_{key}.pt2"
-        self.compiled = not self.path.exists()
+        self.path = folder / AOT_STEP_GLOB.replace("*", key)
+        try:  # marks it the most recently used, so that no prune takes it before the load below
+            os.utime(self.path)
+            self.compiled = False
+        except FileNotFoundError:
+            self.compiled = True
         if self.compiled:
             fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".pt2", dir=folder)
             os.close(fd)
@@ -186,6 +210,7 @@ class AotPostStep:
             finally:
                 if os.path.exists(tmp):
                     os.unlink(tmp)
+            prune(folder)
         self._loader = torch._inductor.aoti_load_package(str(self.path)).loader
         # the output dict's layout: unflatten the positions 0..k-1 once, then index at every call
         spec = ep.call_spec.out_spec

@@ -20,6 +20,20 @@ def test_info_json_lists_hands_objects_backends(capsys: pytest.CaptureFixture[st
     assert info["versions"]["mujoco"] and info["versions"]["torch"]
 
 
+def test_info_counts_the_aot_step_packages(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``eadex info`` says how many ahead-of-time step packages the cache holds and their size."""
+    monkeypatch.setenv("EADEX_CACHE", str(tmp_path))
+    (tmp_path / "aot_step").mkdir()
+    for k in ("a", "b"):
+        (tmp_path / "aot_step" / f"post_step_{k}.pt2").write_bytes(b"\0" * 2**20)
+    (tmp_path / "aot_step" / "other.txt").write_text("not a package")
+    assert main(["info", "--json"]) == 0
+    aot = json.loads(capsys.readouterr().out)["aot_step"]
+    assert aot == {"folder": str(tmp_path / "aot_step"), "packages": 2, "mb": 2.0}
+
+
 def test_info_text(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info"]) == 0
     out = capsys.readouterr().out

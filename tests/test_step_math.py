@@ -3,12 +3,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 
 from eadex.env import EaDexEnv
-from eadex.step_aot import AotPostStep, export_post_step
+from eadex.step_aot import AotPostStep, export_post_step, prune
 from eadex.step_math import CONTACT_PARTS, StepMath
 
 
@@ -208,3 +210,21 @@ def test_any_non_finite_state_entry_is_bad_and_not_rewarded(field: str) -> None:
         assert torch.equal(out["reward"][[0, 2]], clean["reward"][[0, 2]])
     finally:
         env.close()
+
+
+def test_prune_keeps_the_most_recently_used_packages(tmp_path: Path) -> None:
+    """The package cache keeps the ``keep`` most recently written or loaded packages (a load
+    touches its file) and deletes the rest; other files in the folder are not touched."""
+    import os
+
+    paths = [tmp_path / f"post_step_{i:02d}.pt2" for i in range(5)]
+    for i, p in enumerate(paths):
+        p.write_bytes(b"x")
+        os.utime(p, (1000 + i, 1000 + i))
+    os.utime(paths[0], (2000, 2000))  # the oldest, loaded last
+    (tmp_path / "notes.txt").write_text("kept")
+    gone = prune(tmp_path, keep=3)
+    assert sorted(gone) == [paths[1], paths[2]]
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == ["notes.txt", "post_step_00.pt2", "post_step_03.pt2", "post_step_04.pt2"]
+    assert prune(tmp_path, keep=3) == []

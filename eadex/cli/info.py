@@ -95,6 +95,14 @@ def _lock_line(lock: dict[str, Any]) -> str:
     return f"{len(lock['differences'])} of {lock['pins']} differ from {lock['path']}: {items}"
 
 
+def _aot_packages(folder: Path) -> dict[str, Any]:
+    """The ahead-of-time step packages kept in ``folder`` (eadex.step_aot): count and MB."""
+    from eadex.paths import AOT_STEP_GLOB
+
+    sizes = [p.stat().st_size for p in folder.glob(AOT_STEP_GLOB)] if folder.is_dir() else []
+    return {"folder": str(folder), "packages": len(sizes), "mb": round(sum(sizes) / 2**20, 1)}
+
+
 def collect() -> dict[str, Any]:
     """Everything ``eadex info`` prints, as a dict."""
     import eadex
@@ -110,6 +118,7 @@ def collect() -> dict[str, Any]:
         "objects": list(objects.names()),
         "assets": str(paths.assets_dir()),
         "cache": str(paths.cache_dir()),
+        "aot_step": _aot_packages(paths.aot_step_dir()),
         "hand_model": os.environ.get(MODEL_ENV) or str(paths.cache_dir() / "models" / "hand_landmarker.task"),
         "shared": str(paths.shared_dir()) if paths.shared_dir() else None,
     }
@@ -133,6 +142,8 @@ def _run(args: argparse.Namespace) -> int:
     print(f"objects:    {', '.join(info['objects'])}")
     print(f"assets:     {info['assets']}")
     print(f"cache:      {info['cache']}")
+    aot = info["aot_step"]
+    print(f"aot step:   {aot['packages']} packages, {aot['mb']} MB in {aot['folder']} (compile_step='aot')")
     print(f"hand model: {info['hand_model']}")
     print(f"shared:     {info['shared']}")
     return 0
