@@ -197,6 +197,8 @@ class AotPostStep:
             self.compiled = False
         except FileNotFoundError:
             self.compiled = True
+        except PermissionError:  # another user's package in a shared cache: load it as it is
+            self.compiled = False
         if self.compiled:
             fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".pt2", dir=folder)
             os.close(fd)

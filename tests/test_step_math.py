@@ -75,6 +75,14 @@ def test_compiled_step_matches_eager_and_does_not_recompile_when_weights_change(
             assert not again._post_step.compiled and again._post_step.path == fast._post_step.path  # from disk
             got_again, _ = _rollout(again, 150)
             assert all(np.array_equal(a, b) for a, b in zip(got, got_again, strict=True))
+            again.close()
+
+            def no_touch(*_: object) -> None:  # another user's package in a shared cache
+                raise PermissionError("not the owner")
+
+            monkeypatch.setattr("eadex.step_aot.os.utime", no_touch)
+            again = EaDexEnv(**kw, compile_step="aot")  # type: ignore[arg-type]
+            assert isinstance(again._post_step, AotPostStep) and not again._post_step.compiled
             _refuses_calls_unlike_its_export(fast)
     finally:
         for env in (eager, fast, again):
