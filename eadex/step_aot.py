@@ -83,39 +83,51 @@ def _tensor_attrs(obj: object) -> tuple[str, ...]:
     return tuple(k for k, v in vars(obj).items() if isinstance(v, Tensor))
 
 
-def _rest_leaves(rest: tuple[Any, ...]) -> list[Tensor]:
-    """The tensors of ``post_step``'s arguments after the state, in pytree order (None has none)."""
-    out: list[Tensor] = []
+def _attr_tensors(math: StepMath, math_keys: tuple[str, ...], ref_keys: tuple[str, ...]) -> list[Tensor]:
+    """The tensor attributes ``math_keys`` of ``math`` and ``ref_keys`` of its reference, as they are now."""
+    return [getattr(math, k) for k in math_keys] + [getattr(math.ref, k) for k in ref_keys]
+
+
+def _structure(rest: tuple[Any, ...]) -> tuple[int | None, ...]:
+    """What each of ``post_step``'s arguments after the state is: -1 a tensor, k a tuple of k tensors,
+    None None (the exported program's shape of them)."""
+    return tuple(-1 if isinstance(x, Tensor) else None if x is None else len(x) for x in rest)
+
+
+def _call_leaves(state: StateTensors, rest: tuple[Any, ...]) -> list[Tensor]:
+    """One call's own tensors, flat: the state's fields, then the rest's tensors in order."""
+    out = [getattr(state, k) for k in _STATE_FIELDS]
     for x in rest:
         if isinstance(x, Tensor):
             out.append(x)
-        elif isinstance(x, tuple):
+        elif x is not None:
             out.extend(x)
     return out
 
 
-def _structure(rest: tuple[Any, ...]) -> tuple[str, ...]:
-    """Which of the rest arguments are a tensor, a tuple of k tensors or None (the exported shape)."""
-    return tuple("t" if isinstance(x, Tensor) else "none" if x is None else f"tuple{len(x)}" for x in rest)
-
-
 class _Traced(torch.nn.Module):
-    """``math.post_step`` with the tensor attributes of ``math`` and ``math.ref`` as inputs."""
+    """``math.post_step`` of one flat tensor list: the tensor attributes of ``math`` and ``math.ref``
+    (``math_keys``, ``ref_keys``), the state's fields, then the rest's tensors (``structure``)."""
 
-    def __init__(self, math: StepMath, math_keys: tuple[str, ...], ref_keys: tuple[str, ...]) -> None:
+    def __init__(
+        self, math: StepMath, math_keys: tuple[str, ...], ref_keys: tuple[str, ...], structure: tuple[int | None, ...]
+    ) -> None:
         super().__init__()
-        self.math, self.math_keys, self.ref_keys = math, math_keys, ref_keys
+        self.math, self.math_keys, self.ref_keys, self.structure = math, math_keys, ref_keys, structure
 
-    def forward(
-        self, math_t: tuple[Tensor, ...], ref_t: tuple[Tensor, ...], state_t: tuple[Tensor, ...], rest: tuple[Any, ...]
-    ) -> dict[str, Any]:
+    def forward(self, *flat: Tensor) -> dict[str, Any]:
+        it = iter(flat)
         m, r = copy.copy(self.math), copy.copy(self.math.ref)
-        for k, v in zip(self.math_keys, math_t, strict=True):
-            setattr(m, k, v)
-        for k, v in zip(self.ref_keys, ref_t, strict=True):
-            setattr(r, k, v)
+        for k in self.math_keys:
+            setattr(m, k, next(it))
+        for k in self.ref_keys:
+            setattr(r, k, next(it))
         m.ref = r
-        return m.post_step(StateTensors(*state_t), *rest)
+        state = StateTensors(*(next(it) for _ in _STATE_FIELDS))
+        rest: list[Any] = []
+        for size in self.structure:
+            rest.append(next(it) if size == -1 else None if size is None else tuple(next(it) for _ in range(size)))
+        return m.post_step(state, *rest)
 
 
 def _build_target(leaves: list[Tensor]) -> str:
@@ -149,18 +161,14 @@ def _graph_key(ep: torch.export.ExportedProgram, leaves: list[Tensor]) -> str:
 
 def export_post_step(math: StepMath, example: tuple[Any, ...]) -> tuple[torch.export.ExportedProgram, str]:
     """``math.post_step`` exported with every tensor attribute of ``math`` and ``math.ref`` as an
-    input (module docstring), for the arguments ``example`` of one call; and its cache key."""
+    input (module docstring), for the arguments ``example`` of one call; and its cache key. The
+    program takes :class:`AotPostStep`'s flat list: those attributes, then the call's tensors."""
     mk, rk = _tensor_attrs(math), _tensor_attrs(math.ref)
-    state, rest = example[0], tuple(example[1:])
-    inputs = (
-        tuple(getattr(math, k).contiguous() for k in mk),
-        tuple(getattr(math.ref, k).contiguous() for k in rk),
-        tuple(getattr(state, k).contiguous() for k in _STATE_FIELDS),
-        tuple(pytree.tree_map(lambda t: t.contiguous(), rest)),
-    )
+    rest = tuple(example[1:])
+    leaves = [t.contiguous() for t in _attr_tensors(math, mk, rk) + _call_leaves(example[0], rest)]
     with torch.no_grad():
-        ep = torch.export.export(_Traced(math, mk, rk), inputs, strict=False)
-    return ep, _graph_key(ep, pytree.tree_leaves(inputs))
+        ep = torch.export.export(_Traced(math, mk, rk, _structure(rest)), tuple(leaves), strict=False)
+    return ep, _graph_key(ep, leaves)
 
 
 class AotPostStep:
@@ -183,12 +191,12 @@ class AotPostStep:
         state, rest = example[0], tuple(example[1:])
         self._structure = _structure(rest)
         ep, key = export_post_step(math, example)
-        self._const: list[Tensor] = []  # the math's and reference's tensors, contiguous (see _leaves)
         self._nconst = len(self._math_keys) + len(self._ref_keys)
-        leaves = self._leaves(state, rest)
+        leaves = _attr_tensors(math, self._math_keys, self._ref_keys) + _call_leaves(state, rest)
         self._kinds = [(t.shape, t.dtype, t.device) for t in leaves]  # what the code was compiled for
         if len(leaves) != len(ep.graph_signature.user_inputs):
             raise RuntimeError("AotPostStep: the flat input list does not match the exported program's")
+        self._const: list[Tensor] = []  # the math's and reference's tensors, contiguous (_const_leaves)
         folder = folder if folder is not None else aot_step_dir()
         folder.mkdir(parents=True, exist_ok=True)
         self.path = folder / AOT_STEP_GLOB.replace("*", key)
@@ -228,21 +236,18 @@ class AotPostStep:
             (k, v if isinstance(v, int) else list(v.items())) for k, v in layout.items()
         ]
 
-    def _leaves(self, state: StateTensors, rest: tuple[Any, ...]) -> list[Tensor]:
-        """The program's flat inputs: the math's and reference's tensors, then this call's. The
-        former are reused between calls while every attribute still holds the same (contiguous)
-        tensor: the reference changes in place, so the tensor seen is the live one; a
-        non-contiguous attribute is copied afresh at every call."""
-        m, r = self.math, self.math.ref
-        now = [getattr(m, k) for k in self._math_keys] + [getattr(r, k) for k in self._ref_keys]
-        const = self._const
-        if len(now) != len(const) or any(a is not b for a, b in zip(now, const, strict=True)):
-            const = [t.contiguous() for t in now]
-            self._const = const if all(a is b for a, b in zip(now, const, strict=True)) else []
-            if hasattr(self, "_kinds"):  # (re)built: the math's tensors must still be what was exported
-                self._check(const, 0)
-        call = [getattr(state, k) for k in _STATE_FIELDS] + _rest_leaves(rest)
-        return const + [t.contiguous() for t in call]
+    def _const_leaves(self) -> list[Tensor]:
+        """The math's and reference's tensors, contiguous. Reused between calls while every attribute
+        still holds the same (contiguous) tensor: the reference changes in place, so the tensor seen
+        is the live one; a non-contiguous attribute is copied afresh at every call. Rebuilt, they
+        are checked against the export."""
+        now, const = _attr_tensors(self.math, self._math_keys, self._ref_keys), self._const
+        if len(now) == len(const) and all(a is b for a, b in zip(now, const, strict=True)):
+            return const
+        const = [t.contiguous() for t in now]
+        self._check(const, 0)
+        self._const = const if all(a is b for a, b in zip(now, const, strict=True)) else []
+        return const
 
     def _check(self, tensors: list[Tensor], first: int) -> None:
         """Each of ``tensors`` (the inputs from position ``first`` on) has the shape, dtype and device
@@ -262,7 +267,7 @@ class AotPostStep:
                 f"AotPostStep: arguments {_structure(rest)} differ from the exported {self._structure} "
                 "(keypoints or contacts appeared or vanished)"
             )
-        leaves = self._leaves(state, rest)
-        self._check(leaves[self._nconst :], self._nconst)
-        flat = self._loader.run(leaves)
+        call = [t.contiguous() for t in _call_leaves(state, rest)]
+        self._check(call, self._nconst)
+        flat = self._loader.run(self._const_leaves() + call)
         return {k: flat[i] if isinstance(i, int) else {kk: flat[j] for kk, j in i} for k, i in self._layout}
