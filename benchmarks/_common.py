@@ -30,6 +30,10 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 # ---------------------------------------------------------------------------- child processes
+#: a benchmark's name of an env step kind -> ``EaDexEnv(compile_step=...)`` (eadex.step_math, eadex.step_aot)
+STEP_KINDS: dict[str, Any] = {"eager": False, "compiled": True, "aot": "aot"}
+
+
 def run_worker(script: str | Path, job: dict[str, Any], timeout: float) -> dict[str, Any]:
     """Run ``script --worker JOB`` in a fresh Python process and return the JSON object it prints
     last; a timeout or crash becomes ``{"backend", "num_envs", "error"}`` (a simulator that crashes

@@ -230,7 +230,7 @@ def measure(
     worker_peak = worker_pss = 0.0
     clock = EngineClock(backend)
     t0 = time.perf_counter()
-    kind: Any = {None: False, "compiled": True, "aot": "aot"}[compile_step]
+    kind = C.STEP_KINDS[compile_step or "eager"]
     env = EaDexEnv(backend=backend, hand=hand, object=obj, demo=demo, num_envs=num_envs, seed=0, compile_step=kind)
     row: dict[str, Any] = {"backend": backend, "num_envs": num_envs, "device": device_of(env.sim)}
     row["step"] = compile_step or "eager"

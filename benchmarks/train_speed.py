@@ -99,7 +99,7 @@ def measure(
             demo_path=str(demo_path),
             annealing=ann,
             update_threads=update_threads,
-            compile_step={"eager": False, "compiled": True, "aot": "aot"}[step],
+            compile_step=C.STEP_KINDS[step],
             sim_workers=sim_workers,
         )
         with C.quiet_stdout():
@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         "--update-threads", type=int, nargs="+", default=[1], help="PPO-update torch threads per row (0: every core)"
     )
     ap.add_argument(
-        "--step", nargs="+", choices=("eager", "compiled", "aot"), default=["eager"], help="env step kinds, a row each"
+        "--step", nargs="+", choices=tuple(C.STEP_KINDS), default=["eager"], help="env step kinds, a row each"
     )
     ap.add_argument(
         "--sim-workers",
