@@ -128,6 +128,16 @@ class RolloutSummary:
     diverged: int
 
 
+def live_mean(values: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
+    """The mean of ``values`` (N,) over the envs where ``live`` (N,) bool holds, 0 (a scalar of
+    ``values``' dtype) where none does: how a step's reward term is averaged for the annealing's
+    signals, in training (:class:`eadex.vecenv.RslRlVecEnv`) and in the replay that calibrates
+    them (:mod:`eadex.calibration`), leaving out envs that diverged."""
+    if bool(live.any()):
+        return values[live].mean()
+    return torch.zeros((), dtype=values.dtype, device=values.device)
+
+
 def default_budget(env: EaDexEnv, episodes: int) -> int:
     """Control steps that always suffice for ``episodes`` episodes from a reset (every episode
     lasts at most ``max_episode_steps``), with two episodes of slack per env."""

@@ -28,6 +28,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from eadex.env import EaDexEnv
+from eadex.rollout import live_mean
 
 #: reward terms summed per episode for the curriculum (DexMachina's reward keys)
 EPISODE_KEYS: tuple[str, ...] = ("task", "imi", "con", "bc")
@@ -202,12 +203,9 @@ class RslRlVecEnv(VecEnv):
         r = self.rollout
         r.steps += 1
         live = ~info["diverged"]
-        named = (*info["reward_terms"].items(), ("total", rew))
-        if bool(live.any()):
-            r.reward_steps += 1
-            means = {k: v[live].mean() for k, v in named}
-        else:  # every env diverged: no step to average, the keys exist all the same
-            means = {k: torch.zeros((), dtype=v.dtype, device=v.device) for k, v in named}
+        r.reward_steps += int(bool(live.any()))  # a step where every env diverged averages nothing
+        # every key exists all the same (0 at such a step)
+        means = {k: live_mean(v, live) for k, v in (*info["reward_terms"].items(), ("total", rew))}
         for k, m in means.items():
             r.reward_sums[k] = r.reward_sums.get(k, 0.0) + float(m)
         env, terms = self.env, info["reward_terms"]
