@@ -44,10 +44,7 @@ from eadex.backends.base import (
     CONTACT_TARGETS,
     ContactReport,
     SimState,
-    check_array,
-    checked_state,
     exploded,
-    resolve_env_ids,
     target_columns,
 )
 from eadex.cores import usable_cores
@@ -153,10 +150,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default), reset solver history, run ``mj_forward``."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
+        ids, st = self._checked_state(state, env_ids)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         local = _rotate(quat_conj(quat), av)
@@ -186,9 +180,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints follow by equality."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        ids, t = self._checked_targets(targets, env_ids)
         aid = self._b.actuator_ids
         for r, i in enumerate(ids):
             self._datas[i].ctrl[aid] = t[r]

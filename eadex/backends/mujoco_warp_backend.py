@@ -91,9 +91,6 @@ from eadex.backends.base import (
     MAX_QVEL,
     ContactReport,
     SimState,
-    check_array,
-    checked_state,
-    resolve_env_ids,
     target_columns,
 )
 from eadex.math3d import quat_conj as np_quat_conj
@@ -254,9 +251,9 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
 
     # ------------------------------------------------------------------ helpers
 
-    def _ids(self, env_ids: np.ndarray | None) -> tuple[np.ndarray, torch.Tensor]:
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        return ids, torch.as_tensor(ids, dtype=torch.long, device=self.device)
+    def _index(self, ids: np.ndarray) -> torch.Tensor:
+        """Env ids as an index tensor on the backend's device."""
+        return torch.as_tensor(ids, dtype=torch.long, device=self.device)
 
     @contextlib.contextmanager
     def _on_device(self) -> Iterator[None]:
@@ -303,10 +300,9 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default), clear their solver history, run ``forward``."""
-        self._check_open()
-        ids, idt = self._ids(env_ids)
-        k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
+        ids, st = self._checked_state(state, env_ids)
+        idt = self._index(ids)
+        k = len(ids)
         if k == 0:
             return
         b = self._b
@@ -340,9 +336,8 @@ class MujocoWarpBackend(Lifecycle, AssistMixin):
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints follow by equality."""
-        self._check_open()
-        ids, idt = self._ids(env_ids)
-        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        ids, t = self._checked_targets(targets, env_ids)
+        idt = self._index(ids)
         self._ctrl[idt[:, None], self._aid[None, :]] = self._f32(t)
 
     def set_joint_target_tensor(self, targets: torch.Tensor, env_ids: torch.Tensor | None = None) -> None:

@@ -107,10 +107,7 @@ from eadex.backends.base import (
     CONTACT_TARGETS,
     ContactReport,
     SimState,
-    check_array,
-    checked_state,
     exploded,
-    resolve_env_ids,
     target_columns,
 )
 from eadex.joints import JointLayout
@@ -334,10 +331,7 @@ class PybulletBackend(Lifecycle, AssistMixin):
         (Bullet warm-starts its solver from them), so the trajectory depends only on state and
         targets. Until the next ``step`` the env's :meth:`contacts` are zero.
         """
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
+        ids, st = self._checked_state(state, env_ids)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         cpos, cquat = self._base_frame.com_from_link(pos[:, None], quat[:, None])
@@ -375,9 +369,7 @@ class PybulletBackend(Lifecycle, AssistMixin):
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order (not clipped); mimic joints follow."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        ids, t = self._checked_targets(targets, env_ids)
         self._targets[ids] = t
 
     def step(self) -> np.ndarray:

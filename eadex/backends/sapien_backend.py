@@ -91,10 +91,7 @@ from eadex.backends.base import (
     CONTACT_TARGETS,
     ContactReport,
     SimState,
-    check_array,
-    checked_state,
     exploded,
-    resolve_env_ids,
     target_columns,
 )
 from eadex.joints import JointLayout
@@ -313,10 +310,7 @@ class SapienBackend(Lifecycle, AssistMixin):
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default); keeps PD targets, clears divergence and contacts."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        k, j = len(ids), len(self.hand_joint_names)
-        st = checked_state(state, k, j, finite=True, quat_tol=self.STATE_QUAT_TOL)
+        ids, st = self._checked_state(state, env_ids)
         hq, hv, pos, quat = st.hand_qpos, st.hand_qvel, st.object_pos, st.object_quat
         lv, av, ang, angv = st.object_linvel, st.object_angvel, st.object_angle, st.object_angle_vel
         for r, i in enumerate(ids):
@@ -358,9 +352,7 @@ class SapienBackend(Lifecycle, AssistMixin):
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) in ``actuated_joint_names`` order; mimic joints get coupled targets."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        ids, t = self._checked_targets(targets, env_ids)
         self._targets[ids] = t
         # actuated targets, then the mimic joints' coupled targets mult * source + offset
         for i, row in zip(ids.tolist(), self.joints.expand(t).tolist()):

@@ -74,8 +74,6 @@ from eadex.backends.base import (
     AssistGains,
     ContactReport,
     SimState,
-    check_array,
-    checked_state,
     resolve_env_ids,
 )
 from eadex.scene import FileKey, SceneSpec, validate_scene
@@ -129,6 +127,7 @@ class SubprocBackend(Lifecycle):
         k = min(int(workers), self.num_envs)
         self._bounds = np.linspace(0, self.num_envs, k + 1).astype(np.int64)
         self._backend, self._kwargs = backend, kwargs
+        self.STATE_QUAT_TOL = getattr(backend, "STATE_QUAT_TOL", None)  # the inner backend's (set_state)
         self._conns: list[Connection] = []
         self._procs: list[Any] = []  # subprocess.Popen, or _fork_template.ForkedWorker
         self._template: subprocess.Popen[bytes] | None = None
@@ -376,19 +375,14 @@ class SubprocBackend(Lifecycle):
 
     def set_state(self, state: SimState, env_ids: np.ndarray | None = None) -> None:
         """Write ``state`` into ``env_ids`` (all by default); see the inner backend."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
         # the inner backend's own checks, tolerance included, before any worker writes (all or none)
-        tol = getattr(self._backend, "STATE_QUAT_TOL", None)
-        st = checked_state(state, len(ids), len(self.hand_joint_names), finite=True, quat_tol=tol)
+        ids, st = self._checked_state(state, env_ids)
         self._state_changed()
         self._scatter("set_state", ids, st)
 
     def set_joint_targets(self, targets: np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """PD position targets (N, A) for the actuated joints."""
-        self._check_open()
-        ids = resolve_env_ids(env_ids, self.num_envs)
-        t = check_array("targets", targets, (len(ids), len(self.actuated_joint_names)), finite=True)
+        ids, t = self._checked_targets(targets, env_ids)
         self._send_pending_targets()  # an earlier call's targets, which these may not cover
         # sent with the next call (module docstring); copies: the caller may reuse its arrays
         self._pending_targets = (ids.copy(), t.copy())
