@@ -3,8 +3,10 @@
 A predefined object trajectory — base fixed on the platform, lid from closed to ``open_deg``
 with a smooth-step profile after an approach phase — is followed by two skeleton hands:
 
-* the **left** hand steadies the base: palm vertical along the base's +y side (a few mm off it,
-  so it does not drag the lid), fingers hanging down, fingertips ``steady_tip_z`` above the platform;
+* the **left** hand steadies the base: palm vertical along the base's +y side, fingers hanging down
+  and curled towards it, their tips ``steady_gap`` off it (the nearest point of the hand's contact
+  capsules, :func:`~eadex.demo.contacts.capsules`; a few mm, so it does not drag the lid) and
+  ``steady_tip_z`` above the platform;
 * the **right** hand lifts the lid: palm facing the object's front, tilted 30° up and turned 20°
   about the vertical (so the wrist's X-Y-Z chain stays clear of gimbal lock), fingers hanging
   down with the distal phalanges curled under the lid's free edge (the lowest front point of the
@@ -26,7 +28,7 @@ import torch
 import trimesh
 
 from eadex.demo.arctic import ArcticSequence, ManoTrack, ObjectTrack
-from eadex.demo.contacts import PALM_RADIUS, PHALANX_RADII, load_mesh, part_frames
+from eadex.demo.contacts import PHALANX_RADII, capsules, load_mesh, part_frames
 from eadex.demo.skeleton import SkeletonHand
 from eadex.math3d import mat_to_quat, quat_to_axis_angle
 from eadex.objects.config import ObjectConfig
@@ -163,7 +165,11 @@ def scripted_sequence(
     r_l = _frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0]))
     y_side = max(bv[:, 1].max(), np.asarray(top.vertices)[:, 1].max())
     low = (r_l @ kp_l.T).T  # keypoints rotated, wrist at the origin
-    goal = np.array([bv[:, 0].mean() - low[4, 0], y_side + PALM_RADIUS + p.steady_gap, p.steady_tip_z - low[18, 2]])
+    # how far the hand's surface (its contact capsules) reaches from the wrist towards the wall (-y): the
+    # curled fingertips, ~6 cm; the palm's radius alone would put the fingers through the 8 mm wall
+    a, b, rad, _ = capsules(low[None])
+    reach = float(np.max(rad - np.minimum(a[0, :, 1], b[0, :, 1])))
+    goal = np.array([bv[:, 0].mean() - low[4, 0], y_side + reach + p.steady_gap, p.steady_tip_z - low[18, 2]])
     p_l = goal
     p_lw = p_l[None] + approach[:, None] * p.approach_dist * np.array([0.0, 1.0, 0.3])
 
