@@ -23,11 +23,13 @@ SUBSET = {
 }
 
 
-def main() -> None:
-    rows = [r for r in csv.DictReader(open(HERE / "grid.csv")) if r["status"] == "ok" and r["suite"] == "lowcost"]
+def arms(folder: Path, subset: set[tuple[str, str]], subset_name: str) -> None:
+    """Anneal − fixed (paired bootstrap) and each arm's pooled success (Wilson) of the grid in ``folder``,
+    on all tasks and on ``subset`` (hand, object); one line each. Also used by later grids' scripts."""
+    rows = [r for r in csv.DictReader(open(folder / "grid.csv")) if r["status"] == "ok" and r["suite"] == "lowcost"]
     runs = {(r["hand"], r["object"], int(r["seed"]), r["mode"]): r for r in rows}
     pairs = sorted({k[:3] for k in runs if (*k[:3], "anneal") in runs and (*k[:3], "fixed") in runs})
-    for name, keep in (("all 9 tasks", lambda k: True), ("the 5 tasks with a 0% replay", lambda k: k[:2] in SUBSET)):
+    for name, keep in (("all 9 tasks", lambda k: True), (subset_name, lambda k: k[:2] in subset)):
         sel = [k for k in pairs if keep(k)]
         a = [float(runs[(*k, "anneal")]["success_rate"]) for k in sel]
         f = [float(runs[(*k, "fixed")]["success_rate"]) for k in sel]
@@ -40,6 +42,10 @@ def main() -> None:
             lo, hi = wilson(wins, eps)
             line += f"; {mode} {100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({eps} episodes)"
         print(line)
+
+
+def main() -> None:
+    arms(HERE, SUBSET, "the 5 tasks with a 0% replay")
 
 
 def versus_v6() -> None:

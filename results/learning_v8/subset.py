@@ -11,9 +11,16 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from eadex.stats import paired_bootstrap, wilson
+import importlib.util
+
+from eadex.stats import paired_bootstrap
 
 HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("v7_subset", HERE.parent / "learning_v7" / "subset.py")
+assert _spec is not None and _spec.loader is not None
+_v7 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_v7)
+arms = _v7.arms  # v7's analysis of the two arms, on this grid's folder and subset
 SUBSET = {
     ("allegro", "box"),
     ("allegro", "mixer"),
@@ -25,22 +32,7 @@ SUBSET = {
 
 
 def main() -> None:
-    rows = [r for r in csv.DictReader(open(HERE / "grid.csv")) if r["status"] == "ok" and r["suite"] == "lowcost"]
-    runs = {(r["hand"], r["object"], int(r["seed"]), r["mode"]): r for r in rows}
-    pairs = sorted({k[:3] for k in runs if (*k[:3], "anneal") in runs and (*k[:3], "fixed") in runs})
-    for name, keep in (("all 9 tasks", lambda k: True), ("the 6 tasks with a replay <= 2%", lambda k: k[:2] in SUBSET)):
-        sel = [k for k in pairs if keep(k)]
-        a = [float(runs[(*k, "anneal")]["success_rate"]) for k in sel]
-        f = [float(runs[(*k, "fixed")]["success_rate"]) for k in sel]
-        d = paired_bootstrap(a, f)
-        diff = f"{100 * d['mean_diff']:+.1f} [{100 * d['ci_low']:+.1f}, {100 * d['ci_high']:+.1f}] pp"
-        line = f"{name}: {len(sel)} pairs; anneal − fixed {diff}"
-        for mode, xs in (("anneal", a), ("fixed", f)):
-            eps = sum(int(runs[(*k, mode)]["episodes"]) for k in sel)
-            wins = round(sum(x * int(runs[(*k, mode)]["episodes"]) for x, k in zip(xs, sel)))
-            lo, hi = wilson(wins, eps)
-            line += f"; {mode} {100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({eps} episodes)"
-        print(line)
+    arms(HERE, SUBSET, "the 6 tasks with a replay <= 2%")
 
 
 def ok_runs(folder: Path) -> dict[tuple[str, str, int, str], dict[str, str]]:
