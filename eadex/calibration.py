@@ -9,7 +9,7 @@ import torch
 
 from eadex.backends.base import AssistGains
 from eadex.env import EaDexEnv
-from eadex.rollout import StepView, live_mean, rollout, summarize
+from eadex.rollout import StepView, live_means, rollout, summarize
 from eadex.train_config import TrainConfig
 
 
@@ -24,7 +24,7 @@ def replay_baseline(env: EaDexEnv) -> dict[str, float]:
 
     def log_contact(s: StepView) -> None:
         live = torch.as_tensor(s.counting) & ~s.info["diverged"].cpu()
-        con.append(float(live_mean(s.info["reward_terms"]["con"].cpu(), live)))
+        con.append(float(live_means({"con": s.info["reward_terms"]["con"].cpu()}, live)[0]["con"]))
 
     results = rollout(
         env, None, env.num_envs, on_step=log_contact, first_per_env=True, max_steps=env.max_episode_steps + 1

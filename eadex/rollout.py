@@ -15,7 +15,7 @@ demo, which the demo tools report.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -128,14 +128,15 @@ class RolloutSummary:
     diverged: int
 
 
-def live_mean(values: torch.Tensor, live: torch.Tensor) -> torch.Tensor:
-    """The mean of ``values`` (N,) over the envs where ``live`` (N,) bool holds, 0 (a scalar of
-    ``values``' dtype) where none does: how a step's reward term is averaged for the annealing's
-    signals, in training (:class:`eadex.vecenv.RslRlVecEnv`) and in the replay that calibrates
-    them (:mod:`eadex.calibration`), leaving out envs that diverged."""
+def live_means(terms: Mapping[str, torch.Tensor], live: torch.Tensor) -> tuple[dict[str, torch.Tensor], bool]:
+    """Each of ``terms`` ((N,) per name) averaged over the envs where ``live`` (N,) bool holds, 0 (a
+    scalar of the term's dtype) where none does, and whether any does (one check for all terms):
+    how a step's reward terms are averaged for the annealing's signals, in training
+    (:class:`eadex.vecenv.RslRlVecEnv`) and in the replay that calibrates them
+    (:mod:`eadex.calibration`), leaving out envs that diverged."""
     if bool(live.any()):
-        return values[live].mean()
-    return torch.zeros((), dtype=values.dtype, device=values.device)
+        return {k: v[live].mean() for k, v in terms.items()}, True
+    return {k: torch.zeros((), dtype=v.dtype, device=v.device) for k, v in terms.items()}, False
 
 
 def default_budget(env: EaDexEnv, episodes: int) -> int:

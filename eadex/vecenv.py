@@ -28,7 +28,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from eadex.env import EaDexEnv
-from eadex.rollout import live_mean
+from eadex.rollout import live_means
 
 #: reward terms summed per episode for the curriculum (DexMachina's reward keys)
 EPISODE_KEYS: tuple[str, ...] = ("task", "imi", "con", "bc")
@@ -203,9 +203,9 @@ class RslRlVecEnv(VecEnv):
         r = self.rollout
         r.steps += 1
         live = ~info["diverged"]
-        r.reward_steps += int(bool(live.any()))  # a step where every env diverged averages nothing
-        # every key exists all the same (0 at such a step)
-        means = {k: live_mean(v, live) for k, v in (*info["reward_terms"].items(), ("total", rew))}
+        # a step where every env diverged averages nothing; every key exists all the same (0 at such a step)
+        means, any_live = live_means({**info["reward_terms"], "total": rew}, live)
+        r.reward_steps += int(any_live)
         for k, m in means.items():
             r.reward_sums[k] = r.reward_sums.get(k, 0.0) + float(m)
         env, terms = self.env, info["reward_terms"]

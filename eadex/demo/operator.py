@@ -116,6 +116,15 @@ def lip_target(
     return np.array([x0 + under, p.lift_y, z_lip - PHALANX_RADII[2] + p.lip_press]), under
 
 
+def reach_minus_y(keypoints: np.ndarray) -> float:
+    """How far (m) the hand's surface (its contact capsules, :func:`~eadex.demo.contacts.capsules`)
+    reaches towards -y from the origin, for (21, 3) keypoints with the wrist at the origin. For the
+    steadying hand that is its curled fingertips, ~6 cm; the palm's radius alone would put the
+    fingers through the box's 8 mm wall."""
+    a, b, rad, _ = capsules(keypoints[None])
+    return float(np.max(rad - np.minimum(a[0, :, 1], b[0, :, 1])))
+
+
 def _frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     x = x / np.linalg.norm(x)
     y = y - x * (x @ y)
@@ -165,11 +174,9 @@ def scripted_sequence(
     r_l = _frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0]))
     y_side = max(bv[:, 1].max(), np.asarray(top.vertices)[:, 1].max())
     low = (r_l @ kp_l.T).T  # keypoints rotated, wrist at the origin
-    # how far the hand's surface (its contact capsules) reaches from the wrist towards the wall (-y): the
-    # curled fingertips, ~6 cm; the palm's radius alone would put the fingers through the 8 mm wall
-    a, b, rad, _ = capsules(low[None])
-    reach = float(np.max(rad - np.minimum(a[0, :, 1], b[0, :, 1])))
-    goal = np.array([bv[:, 0].mean() - low[4, 0], y_side + reach + p.steady_gap, p.steady_tip_z - low[18, 2]])
+    goal = np.array(
+        [bv[:, 0].mean() - low[4, 0], y_side + reach_minus_y(low) + p.steady_gap, p.steady_tip_z - low[18, 2]]
+    )
     p_l = goal
     p_lw = p_l[None] + approach[:, None] * p.approach_dist * np.array([0.0, 1.0, 0.3])
 

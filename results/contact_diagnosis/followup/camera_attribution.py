@@ -9,7 +9,7 @@ import numpy as np
 from eadex import objects
 from eadex.demo import operator as op
 from eadex.demo.builtin import PENETRATION_ALLOWED
-from eadex.demo.contacts import PALM_RADIUS, capsules
+from eadex.demo.contacts import PALM_RADIUS
 from eadex.demo.ground_truth import framing_camera, scripted_truth
 from eadex.demo.quality import resolve_penetration
 from eadex.demo.retarget import human_from_sequence, retarget_demo
@@ -23,8 +23,7 @@ ocfg = objects.get(obj)
 gt = scripted_truth(obj)
 r_l = op._frame(np.array([0.0, 0.0, -1.0]), np.array([0.0, -1.0, 0.0]))
 low = (r_l @ op._local_keypoints(SkeletonHand(), op.finger_pose(op.STEADY_FLEX), left=True).T).T
-a, b, rad, _ = capsules(low[None])
-shift = float(np.max(rad - np.minimum(a[0, :, 1], b[0, :, 1]))) - PALM_RADIUS  # new minus old left-wrist y
+shift = op.reach_minus_y(low) - PALM_RADIUS  # new minus old left-wrist y
 verts = gt.geometry.world_vertices(gt.sequence.obj)
 old_left = gt.keypoints["left"] - np.array([0.0, shift, 0.0])
 pts = np.concatenate([gt.keypoints["right"].reshape(-1, 3), old_left.reshape(-1, 3), verts[0]])
