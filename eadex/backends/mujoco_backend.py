@@ -5,7 +5,11 @@ thread pool each step their own chunk of envs, then steal from the others' (``_r
 releases the GIL). Each worker copies its
 env's new qpos/qvel, body poses and warning counters into batched arrays right after stepping it
 (while they are in its core's cache); those serve ``get_state``, ``link_poses`` and the divergence
-test until the state changes. Free-joint angular velocity is body-local in MuJoCo and world frame
+test until the state changes. The per-env step with its copies and divergence flag, and the
+contact report, run in C (:mod:`eadex.backends._mj_native`, built on first use) where a C
+compiler is found, else in numpy; both give the same numbers bit for bit
+(``tests/test_mujoco_native.py``), and ``native=False`` or ``EADEX_MJ_NATIVE=0`` picks numpy.
+Free-joint angular velocity is body-local in MuJoCo and world frame
 in the protocol; it is converted both ways (an unchanged value round-trips bit-exactly through a
 batched cache). ``set_state`` resets each written env's MjData first (warm start, time, garbage of
 a diverged env) and keeps its PD targets, so a trajectory depends only on state and actions.
@@ -30,6 +34,7 @@ MuJoCo's autoreset is disabled in the model, so a diverged env keeps its garbage
 
 from __future__ import annotations
 
+import ctypes
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, wait
@@ -37,11 +42,14 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import mujoco
 import numpy as np
 
+from eadex.backends import _mj_native
 from eadex.backends._assist import AssistController, AssistMixin
 from eadex.backends._lifecycle import Lifecycle
 from eadex.backends._mjcf_build import BuiltScene, build_scene
 from eadex.backends.base import (
     CONTACT_TARGETS,
+    MAX_QPOS,
+    MAX_QVEL,
     ContactReport,
     SimState,
     exploded,
@@ -72,7 +80,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
     #: when it integrates, so ``get_state`` would hand a non-unit quaternion back as written)
     STATE_QUAT_TOL = 1e-6
 
-    def __init__(self, spec: SceneSpec, num_envs: int = 1, num_threads: int | None = None) -> None:
+    def __init__(self, spec: SceneSpec, num_envs: int = 1, num_threads: int | None = None, native: bool = True) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.spec = spec
@@ -104,6 +112,9 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._out_qp, self._out_qv = np.zeros((n, m.nq)), np.zeros((n, m.nv))
         self._out_xpos, self._out_xquat = np.zeros((n, m.nbody, 3)), np.zeros((n, m.nbody, 4))
         self._out_warn = np.zeros((n, len(self._warn_views[0])), dtype=np.int64)
+        self._native = _mj_native.load() if native else None
+        if self._native is not None:
+            self._init_native()
         nthreads = num_threads if num_threads is not None else min(usable_cores(), self.num_envs)
         self._nthreads = max(1, min(nthreads, self.num_envs))
         # the calling thread works beside the pool: one pool thread fewer to wake per call
@@ -126,6 +137,27 @@ class MujocoBackend(Lifecycle, AssistMixin):
     def scene_index(self) -> BuiltScene:
         """Index maps of the compiled model (qpos/dof addresses, geom → contact row/column)."""
         return self._b
+
+    @property
+    def native(self) -> bool:
+        """Whether the step and contact reads run in C (:mod:`eadex.backends._mj_native`) or numpy."""
+        return self._native is not None
+
+    def _init_native(self) -> None:
+        """Pointers for the C calls: the model, each env's MjData and its rows of the batched arrays
+        (all fixed for the backend's life: mj_resetData keeps an MjData's buffers)."""
+        vp = ctypes.c_void_p
+        n = self.num_envs
+        self._out_bad = np.zeros(n, dtype=np.intc)  # warning count at the control step's start
+        self._out_div = np.zeros(n, dtype=np.uint8)
+        rows = (self._out_qp, self._out_qv, self._out_xpos, self._out_xquat, self._out_bad, self._out_div)
+        self._native_env = [
+            (vp(d._address), *(vp(a.ctypes.data + i * a.strides[0]) for a in rows)) for i, d in enumerate(self._datas)
+        ]
+        self._native_model = vp(self.model._address)
+        self._native_datas = np.array([d._address for d in self._datas], dtype=np.uintp)
+        self._native_row = np.ascontiguousarray(self._b.geom_row, dtype=np.intc)
+        self._native_cols: dict[tuple[str, ...] | None, np.ndarray] = {}
 
     # ------------------------------------------------------------------ helpers
 
@@ -204,12 +236,20 @@ class MujocoBackend(Lifecycle, AssistMixin):
         """(N,) how often each env's MjData has raised a bad-qpos/qvel/qacc warning since its reset."""
         return np.stack(self._warn_views)[:, self._warn_ids].sum(axis=1)
 
-    def _step_range(self, envs: Sequence[int], nstep: int | None = None, last: bool = True) -> None:
-        """Step envs ``nstep`` physics steps (a control step by default), then (``last``) update their
-        kinematics (xpos/xquat of the new qpos) and copy qpos, qvel, body poses and warning counters
-        into the batched ``_out_*`` arrays while the env's data is still in this core's cache."""
+    def _step_range(self, envs: Sequence[int], nstep: int | None = None, first: bool = True, last: bool = True) -> None:
+        """Step envs ``nstep`` physics steps (a control step by default). ``first``: the control step
+        starts here (the C path records the warning counters); ``last``: it ends here — update the
+        envs' kinematics (xpos/xquat of the new qpos) and copy qpos, qvel, body poses and warning
+        counters (C: the divergence flag) into the batched ``_out_*`` arrays while the env's data is
+        still in this core's cache."""
         m, datas = self.model, self._datas
         n = self.spec.substeps if nstep is None else nstep
+        if self._native is not None:
+            f, mp = self._native.step, self._native_model
+            for i in envs:
+                if f(mp, *self._native_env[i][:1], n, first, last, *self._native_env[i][1:], MAX_QPOS, MAX_QVEL):
+                    raise mujoco.FatalError(f"env {i}: {self._native.error()}")
+            return
         for i in envs:
             d = datas[i]
             mujoco.mj_step(m, d, nstep=n)
@@ -264,15 +304,18 @@ class MujocoBackend(Lifecycle, AssistMixin):
     def step(self) -> np.ndarray:
         """One control step (``spec.substeps`` mj_step per env, threaded); return the diverged mask."""
         self._check_open()
-        before = self._warnings()
+        native = self._native is not None
+        before = None if native else self._warnings()
         if self._assist.active.any():
             n = self.spec.substeps
             for k in range(n):
                 self._apply_assist()
-                self._run(lambda envs, k=k: self._step_range(envs, 1, k == n - 1))  # type: ignore[misc]
+                self._run(lambda envs, k=k: self._step_range(envs, 1, k == 0, k == n - 1))  # type: ignore[misc]
         else:
             self._run(self._step_range)
         self._qp, self._qv, self._xpos, self._xquat = self._out_qp, self._out_qv, self._out_xpos, self._out_xquat
+        if native:
+            return self._out_div.astype(bool)
         after = self._out_warn[:, self._warn_ids].sum(axis=1)
         return exploded(self._qp, self._qv) | (after != before)
 
@@ -306,11 +349,22 @@ class MujocoBackend(Lifecycle, AssistMixin):
         def wanted(g: np.ndarray) -> np.ndarray:  # a hand/object-part body touching a target column
             return ((row[g[:, 1]] >= 0) & (col[g[:, 0]] >= 0)) | ((row[g[:, 0]] >= 0) & (col[g[:, 1]] >= 0))
 
-        env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas, wanted)
         size = n * nb * nt
         force: np.ndarray = np.zeros((size, 3))
         wpos: np.ndarray = np.zeros((size, 3))
         wsum: np.ndarray = np.zeros(size)
+        if self._native is not None:
+            key = None if targets is None else tuple(targets)
+            ncol = self._native_cols.get(key)
+            if ncol is None:
+                ncol = self._native_cols[key] = np.ascontiguousarray(col, dtype=np.intc)
+            p = ctypes.c_void_p
+            self._native.contacts(
+                self._native_model, p(self._native_datas.ctypes.data), n, p(self._native_row.ctypes.data),
+                p(ncol.ctypes.data), nb, nt, p(force.ctypes.data), p(wpos.ctypes.data), p(wsum.ctypes.data),
+            )  # fmt: skip
+            return self._report(force, wpos, n, nb, nt)
+        env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas, wanted)
         if len(fn):
             # normal points geom1 -> geom2: the force on geom2 is +fn * normal, geom1 gets the opposite.
             # One bincount per sum, both directions concatenated in np.add.at's order (bit-identical to it).
@@ -330,6 +384,9 @@ class MujocoBackend(Lifecycle, AssistMixin):
             wsum = np.bincount(cell, np.concatenate(ws), minlength=size)
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]
+        return self._report(force, wpos, n, nb, nt)
+
+    def _report(self, force: np.ndarray, wpos: np.ndarray, n: int, nb: int, nt: int) -> ContactReport:
         return ContactReport(
             bodies=tuple(self.hand_link_names) + ("object/bottom", "object/top"),
             targets=CONTACT_TARGETS,

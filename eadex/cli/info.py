@@ -103,6 +103,15 @@ def _aot_packages(folder: Path) -> dict[str, Any]:
     return {"folder": str(folder), "packages": len(sizes), "mb": round(sum(sizes) / 2**20, 1)}
 
 
+def _mujoco_native() -> str:
+    """Where the MuJoCo backend's C reads were loaded from, or why it runs its numpy path."""
+    try:
+        from eadex.backends import _mj_native
+    except ImportError as e:  # mujoco not installed
+        return f"numpy ({e})"
+    return _mj_native.describe()
+
+
 def collect() -> dict[str, Any]:
     """Everything ``eadex info`` prints, as a dict."""
     import eadex
@@ -119,6 +128,7 @@ def collect() -> dict[str, Any]:
         "assets": str(paths.assets_dir()),
         "cache": str(paths.cache_dir()),
         "aot_step": _aot_packages(paths.aot_step_dir()),
+        "mujoco_native": _mujoco_native(),
         "hand_model": os.environ.get(MODEL_ENV) or str(paths.cache_dir() / "models" / "hand_landmarker.task"),
         "shared": str(paths.shared_dir()) if paths.shared_dir() else None,
     }
@@ -144,6 +154,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"cache:      {info['cache']}")
     aot = info["aot_step"]
     print(f"aot step:   {aot['packages']} packages, {aot['mb']} MB in {aot['folder']} (compile_step='aot')")
+    print(f"mujoco C:   {info['mujoco_native']}")
     print(f"hand model: {info['hand_model']}")
     print(f"shared:     {info['shared']}")
     return 0
