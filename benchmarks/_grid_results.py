@@ -73,6 +73,7 @@ class RunSpec:
     suite: str = "lowcost"  # "lowcost" | "arctic"
     tau_k: float | None = None  # annealing contact-reward threshold; None = the trainer's default
     tau_k_ratio: float | None = None  # τ_k = this × the task's replay contact reward; None = TAU_K_RATIO
+    demo_weight: float | None = None  # initial w_imi = w_bc (fixed: throughout); None = RewardConfig's
     finger_action: str = "residual"
     eval_seed: int = EVAL_SEED
     curriculum: bool = False
@@ -85,6 +86,7 @@ class RunSpec:
         base = f"{self.hand}-{self.object}-s{self.seed}-{self.mode}"
         tail = _action_suffix(self.finger_action) + "-curr" * self.curriculum + _clip_suffix(self.clip, self.playback)
         tail += "" if self.tau_k_ratio is None else f"-tau{self.tau_k_ratio:g}"
+        tail += "" if self.demo_weight is None else f"-wdemo{self.demo_weight:g}"
         return _task_prefix(self.suite, self.demo) + base + tail
 
     @property

@@ -180,11 +180,14 @@ def env_object(spec: Spec, out: Path) -> str:
 def task_config(spec: Spec, out: Path) -> Any:
     """The TrainConfig of ``spec``'s task (hand, object, backend, demo, action space); for a run
     also its budget and seed."""
+    from eadex.rewards.config import RewardConfig
     from eadex.task import TaskConfig
     from eadex.train import TrainConfig, curriculum_schedule
 
     demo_path = demo_path_for(spec, out)
+    weight = getattr(spec, "demo_weight", None)
     task = TaskConfig(
+        **({} if weight is None else {"rewards": RewardConfig(w_imi=weight, w_bc=weight)}),
         finger_action=spec.finger_action,
         free_carry=spec.suite == "arctic",  # ARCTIC sequences lift and carry the object
         demo_playback=spec.playback,

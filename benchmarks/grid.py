@@ -275,6 +275,7 @@ def plan(args: argparse.Namespace) -> list[RunSpec]:
         eval_episodes=args.eval_episodes,
         tau_k=args.tau_k,
         tau_k_ratio=getattr(args, "tau_k_ratio", None),
+        demo_weight=getattr(args, "demo_weight", None),
         finger_action=getattr(args, "finger_action", None) or "residual",
         eval_seed=getattr(args, "eval_seed", EVAL_SEED),
     )
@@ -428,6 +429,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="τ_k = this × each task's demo-replay contact reward (default: TAU_K_RATIO, 1.0; not with --tau-k)",
     )
+    ap.add_argument(
+        "--demo-weight",
+        type=float,
+        default=None,
+        help="initial imitation and BC reward weights w_imi = w_bc (fixed runs keep them; 0: no demo reward terms; "
+        "default: RewardConfig's)",
+    )
     ap.add_argument("--demo", choices=("builtin", "hold"), default=None, help="default: builtin when importable")
     ap.add_argument("--arctic", action="store_true", help="also run the ARCTIC suite (paper Table 1, ADD-AUC3)")
     ap.add_argument("--arctic-only", action="store_true", help="with --arctic: only the ARCTIC suite")
@@ -483,6 +491,9 @@ def resolve_args(args: argparse.Namespace) -> argparse.Namespace:
         raise SystemExit("grid: --tau-k and --tau-k-ratio both set τ_k: give one")
     if ratio is not None and not (math.isfinite(ratio) and ratio >= 0):
         raise SystemExit(f"grid: --tau-k-ratio must be a finite number >= 0, got {ratio}")
+    w = getattr(args, "demo_weight", None)
+    if w is not None and not (math.isfinite(w) and w >= 0):
+        raise SystemExit(f"grid: --demo-weight must be a finite number >= 0, got {w}")
     for t in args.tasks or []:
         h, _, o = t.partition(":")
         if h not in hands.names() or o not in objects.names():

@@ -9,6 +9,7 @@ import math
 import os
 import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,21 @@ def test_relative_improvement_and_annealing_modes() -> None:
     assert r.key.endswith("-tau1") and r.key != grid.RunSpec("allegro", "box", 0, "anneal").key
     with pytest.raises(ValueError, match="replay"):
         grid.annealing_for(r, RewardConfig())
+
+
+def test_demo_weight_zero_is_a_fixed_run_without_demo_reward_terms(tmp_path: Path) -> None:
+    """--demo-weight 0: the run's rewards start (and, fixed, stay) at w_imi = w_bc = 0, with a key of its own."""
+    r = grid.RunSpec("allegro", "box", 0, "fixed", iterations=100, demo="builtin", demo_weight=0.0)
+    assert r.key.endswith("-wdemo0") and r.key != grid.RunSpec("allegro", "box", 0, "fixed").key
+    cfg = grid.task_config(r, tmp_path)
+    assert cfg.task.rewards.w_imi == cfg.task.rewards.w_bc == 0.0
+    ann = grid.annealing_for(r, cfg.task.rewards)
+    assert not ann.enabled and ann.w_imi_init == ann.w_bc_init == ann.w_imi_min == ann.w_bc_min == 0.0
+    default = grid.task_config(replace(r, demo_weight=None), tmp_path)
+    assert default.task.rewards == type(cfg.task.rewards)()
+    args = grid.build_parser().parse_args(["--demo-weight", "-1"])
+    with pytest.raises(SystemExit, match="--demo-weight must be a finite number >= 0"):
+        grid.resolve_args(args)
 
 
 # ---------------------------------------------------------------------------- the grid through Ray
