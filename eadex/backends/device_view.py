@@ -47,12 +47,13 @@ class StateTensors:
     @classmethod
     def from_state(cls, state: SimState, device: torch.device | str = "cpu") -> StateTensors:
         """Tensors of a host state (sharing its memory on the CPU device)."""
-        return cls(
-            **{
-                f.name: torch.as_tensor(np.asarray(getattr(state, f.name), dtype=np.float64), device=device)
-                for f in fields(cls)
-            }
-        )
+        cpu = torch.device(device).type == "cpu"
+        out = {}
+        for f in fields(cls):
+            a = np.asarray(getattr(state, f.name), dtype=np.float64)
+            # from_numpy: the same sharing as as_tensor on the CPU at a third of its ~5 µs per call
+            out[f.name] = torch.from_numpy(a) if cpu and a.flags.writeable else torch.as_tensor(a, device=device)
+        return cls(**out)
 
     def numpy(self) -> SimState:
         """The host state (float64 copies)."""

@@ -9,6 +9,7 @@ with a replay <= 2%; each arm's pooled success with a Wilson interval; then the 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 from pathlib import Path
 
@@ -16,14 +17,11 @@ from eadex.stats import paired_bootstrap, wilson
 
 HERE = Path(__file__).resolve().parent
 V8 = HERE.parent / "learning_v8"
-SUBSET = {
-    ("allegro", "box"),
-    ("allegro", "mixer"),
-    ("allegro", "waffleiron"),
-    ("inspire", "mixer"),
-    ("xhand", "box"),
-    ("xhand", "mixer"),
-}
+_spec = importlib.util.spec_from_file_location("v8_subset", V8 / "subset.py")
+assert _spec is not None and _spec.loader is not None
+_v8 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_v8)
+SUBSET: set[tuple[str, str]] = _v8.SUBSET  # v8's 6 tasks with a replay <= 2%, chosen in its protocol
 Key = tuple[str, str, int]
 
 
