@@ -120,6 +120,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         # the calling thread works beside the pool: one pool thread fewer to wake per call
         self._pool = ThreadPoolExecutor(self._nthreads - 1) if self._nthreads > 1 else None
         self._all_ids = list(range(self.num_envs))
+        self._link_ids: dict[tuple[str, ...], np.ndarray] = {}  # link names -> body ids
         self._rng = np.random.default_rng(spec.seed)
         self._assist = AssistController(spec, self.num_envs)
         self._closed = False
@@ -323,12 +324,13 @@ class MujocoBackend(Lifecycle, AssistMixin):
     def link_poses(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """World poses of hand links / ``object/bottom|top``: positions (N, K, 3), wxyz (N, K, 4)."""
         self._check_open()
-        bid = []
-        for nm in names:
-            if nm not in self._b.body_ids:
-                raise KeyError(f"unknown link {nm!r}; known links: {sorted(self._b.body_ids)}")
-            bid.append(self._b.body_ids[nm])
-        ids = np.asarray(bid, dtype=np.int64)
+        key = tuple(names)
+        ids = self._link_ids.get(key)
+        if ids is None:  # the env asks for the same few name lists every step
+            for nm in key:
+                if nm not in self._b.body_ids:
+                    raise KeyError(f"unknown link {nm!r}; known links: {sorted(self._b.body_ids)}")
+            ids = self._link_ids[key] = np.asarray([self._b.body_ids[nm] for nm in key], dtype=np.int64)
         if self._xpos is None or self._xquat is None:  # every body of every env, once per state change
             self._xpos = np.stack([d.xpos for d in self._datas])
             self._xquat = np.stack([d.xquat for d in self._datas])
