@@ -83,9 +83,12 @@ def per_task(
 
 def reproduction() -> None:
     """Two of v8's fixed runs re-run from v9's commit: evaluation and final training metrics, equal?"""
-    for f in sorted((HERE / "repro" / "results").glob("*.json")) if (HERE / "repro").is_dir() else []:
+    for f in sorted(HERE.glob("repro*/results/*.json")):
         new, old = json.loads(f.read_text()), json.loads((V8 / "results" / f.name).read_text())
-        same_eval = new["eval"] == old["eval"]
+        where = {"run", "eval_s"}  # the run folder and the wall time differ by construction
+        same_eval = {k: v for k, v in new["eval"].items() if k not in where} == {
+            k: v for k, v in old["eval"].items() if k not in where
+        }
         keys = ("env_steps", "success_rate_recent", "w_imi", "w_bc", "reward_con")
         same_train = all(new["train"].get(k) == old["train"].get(k) for k in keys)
         print(
