@@ -3,11 +3,13 @@
    Two functions, each the C form of a numpy pass in eadex/backends/mujoco_backend.py that cost
    1.7-6.5 us per numpy call at one env (benchmarks/README.md):
 
-   eadex_step     one env's control step: nstep mj_step, then (last) mj_kinematics and the copies of
-                  qpos, qvel, xpos, xquat into the backend's batched rows, and the env's divergence
-                  flag (MuJoCo's bad-qpos/qvel/qacc warning counters moved during the call, or a
-                  qpos/qvel entry non-finite or above max_qpos / max_qvel: the rule of
-                  eadex.backends.base.exploded, its limits passed in).
+   eadex_step     nstep mj_step of one env; a control step is one call, or one per substep while
+                  object assistance is on (first / last mark its ends). At its end: mj_kinematics,
+                  the copies of qpos, qvel, xpos, xquat into the backend's batched rows, and the
+                  env's divergence flag (MuJoCo's bad-qpos/qvel/qacc warning counters moved since
+                  the control step's first call, or a qpos/qvel entry non-finite or above
+                  max_qpos / max_qvel: the rule of eadex.backends.base.exploded, its limits passed
+                  in).
    eadex_contacts the contact report of envs: per (env, row body, target column) the summed normal
                   force in the world frame and the |force|-weighted contact position, from the
                   solver's efc_force (what mj_contactForce reports first; pyramidal cones: the sum of
@@ -20,8 +22,9 @@
    message (the bindings raise mujoco.FatalError there; the backend raises it too). Other messages
    go on to the handler that was active.
 
-   No allocation, no Python, no global state: safe to call from several threads on different
-   MjData (the caller's pool releases the GIL through ctypes). Units: SI, quaternions wxyz. */
+   No allocation, no Python, no state beyond the thread-local error message: safe to call from
+   several threads on different MjData (the caller's pool releases the GIL through ctypes).
+   Units: SI, quaternions wxyz. */
 
 #include <math.h>
 #include <setjmp.h>
