@@ -69,9 +69,9 @@ static int over(const mjtNum* x, int n, mjtNum lim) {
   return 0;
 }
 
-static int step_body(const mjModel* m, mjData* d, int nstep, int first, int last, mjtNum* qpos,
-                     mjtNum* qvel, mjtNum* xpos, mjtNum* xquat, int* bad_before,
-                     unsigned char* diverged, mjtNum max_qpos, mjtNum max_qvel) {
+static int step_body(const mjModel* m, mjData* d, mjtNum* qpos, mjtNum* qvel, mjtNum* xpos,
+                     mjtNum* xquat, int* bad_before, unsigned char* diverged, int nstep, int first,
+                     int last, mjtNum max_qpos, mjtNum max_qvel) {
   if (first) *bad_before = bad_count(d);
   for (int k = 0; k < nstep; k++) mj_step(m, d);
   if (!last) return 0;
@@ -85,17 +85,18 @@ static int step_body(const mjModel* m, mjData* d, int nstep, int first, int last
   return 0;
 }
 
-/* nstep mj_step of one env. first: record its warning count (the start of a control step); last:
+/* nstep mj_step of one env (the env's MjData d and its rows of the batched arrays first, as the
+   backend keeps them per env). first: record its warning count (the start of a control step); last:
    the end of the control step (kinematics, copies, divergence since the recorded count). Returns 0,
    or 1 when MuJoCo raised an error (eadex_error). */
-int eadex_step(const mjModel* m, mjData* d, int nstep, int first, int last, mjtNum* qpos,
-               mjtNum* qvel, mjtNum* xpos, mjtNum* xquat, int* bad_before, unsigned char* diverged,
+int eadex_step(const mjModel* m, mjData* d, mjtNum* qpos, mjtNum* qvel, mjtNum* xpos, mjtNum* xquat,
+               int* bad_before, unsigned char* diverged, int nstep, int first, int last,
                mjtNum max_qpos, mjtNum max_qvel) {
   mjfLogHandler prev = _mjPRIVATE_setTlsLogHandler(on_message);
   err_forward = prev != NULL ? prev : _mjPRIVATE_getGlobalLogHandler();
   volatile int status = 1; /* volatile: it must survive the longjmp */
   if (setjmp(err_jump) == 0) {
-    status = step_body(m, d, nstep, first, last, qpos, qvel, xpos, xquat, bad_before, diverged,
+    status = step_body(m, d, qpos, qvel, xpos, xquat, bad_before, diverged, nstep, first, last,
                        max_qpos, max_qvel);
   }
   _mjPRIVATE_setTlsLogHandler(prev);

@@ -98,10 +98,10 @@ class Native:
         self.step = lib.eadex_step
         self.step.restype = ctypes.c_int
         i, f = ctypes.c_int, ctypes.c_double
-        self.step.argtypes = [_P, _P, i, i, i, _P, _P, _P, _P, _P, _P, f, f]
+        self.step.argtypes = [_P, _P, _P, _P, _P, _P, _P, _P, i, i, i, f, f]
         self.contacts = lib.eadex_contacts
         self.contacts.restype = ctypes.c_int
-        self.contacts.argtypes = [_P, _P, ctypes.c_int, _P, _P, ctypes.c_int, ctypes.c_int, _P, _P, _P]
+        self.contacts.argtypes = [_P, _P, i, _P, _P, i, i, _P, _P, _P]
         self._error = lib.eadex_error
         self._error.restype = ctypes.c_char_p
         self._error.argtypes = []

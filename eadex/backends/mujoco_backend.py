@@ -121,6 +121,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._pool = ThreadPoolExecutor(self._nthreads - 1) if self._nthreads > 1 else None
         self._all_ids = list(range(self.num_envs))
         self._link_ids: dict[tuple[str, ...], np.ndarray] = {}  # link names -> body ids
+        self._cols: dict[tuple[str, ...] | None, np.ndarray] = {}  # contact targets -> geom columns
         self._rng = np.random.default_rng(spec.seed)
         self._assist = AssistController(spec, self.num_envs)
         self._closed = False
@@ -158,7 +159,6 @@ class MujocoBackend(Lifecycle, AssistMixin):
         self._native_model = vp(self.model._address)
         self._native_datas = np.array([d._address for d in self._datas], dtype=np.uintp)
         self._native_row = np.ascontiguousarray(self._b.geom_row, dtype=np.intc)
-        self._native_cols: dict[tuple[str, ...] | None, np.ndarray] = {}
 
     # ------------------------------------------------------------------ helpers
 
@@ -248,7 +248,7 @@ class MujocoBackend(Lifecycle, AssistMixin):
         if self._native is not None:
             f, mp = self._native.step, self._native_model
             for i in envs:
-                if f(mp, *self._native_env[i][:1], n, first, last, *self._native_env[i][1:], MAX_QPOS, MAX_QVEL):
+                if f(mp, *self._native_env[i], n, first, last, MAX_QPOS, MAX_QVEL):
                     raise mujoco.FatalError(f"env {i}: {self._native.error()}")
             return
         for i in envs:
@@ -342,30 +342,22 @@ class MujocoBackend(Lifecycle, AssistMixin):
         ``targets``: only those columns (the others zero)."""
         self._check_open()
         n, nb, nt = self.num_envs, len(self.hand_link_names) + 2, len(CONTACT_TARGETS)
-        row, col = self._b.geom_row, self._b.geom_col
-        if targets is not None:
-            allowed = np.zeros(nt + 1, dtype=bool)  # the last entry: a geom without a column (-1)
-            allowed[sorted(target_columns(targets))] = True
-            col = np.where(allowed[col], col, -1)
-
-        def wanted(g: np.ndarray) -> np.ndarray:  # a hand/object-part body touching a target column
-            return ((row[g[:, 1]] >= 0) & (col[g[:, 0]] >= 0)) | ((row[g[:, 0]] >= 0) & (col[g[:, 1]] >= 0))
-
+        row, col = self._b.geom_row, self._columns(targets)
         size = n * nb * nt
         force: np.ndarray = np.zeros((size, 3))
         wpos: np.ndarray = np.zeros((size, 3))
         wsum: np.ndarray = np.zeros(size)
         if self._native is not None:
-            key = None if targets is None else tuple(targets)
-            ncol = self._native_cols.get(key)
-            if ncol is None:
-                ncol = self._native_cols[key] = np.ascontiguousarray(col, dtype=np.intc)
             p = ctypes.c_void_p
             self._native.contacts(
                 self._native_model, p(self._native_datas.ctypes.data), n, p(self._native_row.ctypes.data),
-                p(ncol.ctypes.data), nb, nt, p(force.ctypes.data), p(wpos.ctypes.data), p(wsum.ctypes.data),
+                p(col.ctypes.data), nb, nt, p(force.ctypes.data), p(wpos.ctypes.data), p(wsum.ctypes.data),
             )  # fmt: skip
             return self._report(force, wpos, n, nb, nt)
+
+        def wanted(g: np.ndarray) -> np.ndarray:  # a hand/object-part body touching a target column
+            return ((row[g[:, 1]] >= 0) & (col[g[:, 0]] >= 0)) | ((row[g[:, 0]] >= 0) & (col[g[:, 1]] >= 0))
+
         env, g, fn, normal, pos = batched_normal_forces(self.model, self._datas, wanted)
         if len(fn):
             # normal points geom1 -> geom2: the force on geom2 is +fn * normal, geom1 gets the opposite.
@@ -387,6 +379,20 @@ class MujocoBackend(Lifecycle, AssistMixin):
         has = wsum > 0
         wpos[has] /= wsum[has][:, None]
         return self._report(force, wpos, n, nb, nt)
+
+    def _columns(self, targets: Sequence[str] | None) -> np.ndarray:
+        """(ngeom,) each geom's contact-report column, -1 outside ``targets`` (all columns: None);
+        C ints, kept per target list (the env asks for the same one every step)."""
+        key = None if targets is None else tuple(targets)
+        col = self._cols.get(key)
+        if col is None:
+            col = self._b.geom_col
+            if key is not None:
+                allowed = np.zeros(len(CONTACT_TARGETS) + 1, dtype=bool)  # the last entry: no column (-1)
+                allowed[sorted(target_columns(key))] = True
+                col = np.where(allowed[col], col, -1)
+            col = self._cols[key] = np.ascontiguousarray(col, dtype=np.intc)
+        return col
 
     def _report(self, force: np.ndarray, wpos: np.ndarray, n: int, nb: int, nt: int) -> ContactReport:
         return ContactReport(
