@@ -1,0 +1,137 @@
+"""v10's analysis (PROTOCOL.md): absolute finger actions, three arms (annealing, fixed w = 0.25, fixed w = 0) on
+9 tasks x the finished seeds, paired by task x seed; each arm's pooled success with a Wilson interval next to the
+replay and zero-action baselines; the anneal events per run; the pilot's reproduction::
+
+    python results/learning_v10/compare.py
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from eadex.stats import paired_bootstrap, wilson
+
+HERE = Path(__file__).resolve().parent
+Key = tuple[str, str, int]
+
+
+def runs(folder: Path, mode: str) -> dict[Key, dict[str, str]]:
+    """The finished low-cost runs of ``mode`` in a grid folder, by (hand, object, seed)."""
+    if not (folder / "grid.csv").is_file():
+        return {}
+    rows = csv.DictReader(open(folder / "grid.csv"))
+    return {
+        (r["hand"], r["object"], int(r["seed"])): r
+        for r in rows
+        if r["status"] == "ok" and r["suite"] == "lowcost" and r["mode"] == mode
+    }
+
+
+def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]]) -> list[Key]:
+    """The task x seed keys of the seeds on which every arm finished all 9 tasks (only whole rounds count)."""
+    seeds = {k[2] for arm in arms.values() for k in arm}
+    keys: list[Key] = []
+    for s in sorted(seeds):
+        per = [{k for k in arm if k[2] == s} for arm in arms.values()]
+        common = set.intersection(*per)
+        if len(common) == 9 and all(len(p) == 9 for p in per):
+            keys += sorted(common)
+    return keys
+
+
+def pooled(arm: dict[Key, dict[str, str]], keys: list[Key]) -> str:
+    eps = sum(int(arm[k]["episodes"]) for k in keys)
+    wins = round(sum(float(arm[k]["success_rate"]) * int(arm[k]["episodes"]) for k in keys))
+    lo, hi = wilson(wins, eps)
+    return f"{100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({eps} episodes)"
+
+
+def diff(a: dict[Key, dict[str, str]], b: dict[Key, dict[str, str]], keys: list[Key], name: str) -> None:
+    d = paired_bootstrap([float(a[k]["success_rate"]) for k in keys], [float(b[k]["success_rate"]) for k in keys])
+    lo, hi = 100 * d["ci_low"], 100 * d["ci_high"]
+    verdict = "resolved" if lo > 0 or hi < 0 else "not resolved"
+    print(f"{name}: {100 * d['mean_diff']:+.1f} [{lo:+.1f}, {hi:+.1f}] pp over {len(keys)} pairs ({verdict})")
+
+
+def baselines() -> dict[tuple[str, str], dict[str, float]]:
+    out: dict[tuple[str, str], dict[str, float]] = {}
+    path = HERE / "grid_baselines.csv"
+    for r in csv.DictReader(open(path)) if path.is_file() else []:
+        if r["status"] == "ok":
+            out.setdefault((r["hand"], r["object"]), {})[r["policy"]] = float(r["success_rate"])
+    return out
+
+
+def pooled_baseline(base: dict[tuple[str, str], dict[str, float]], policy: str) -> str:
+    rates = [v[policy] for v in base.values() if policy in v]
+    wins, eps = round(sum(rates) * 50), 50 * len(rates)
+    lo, hi = wilson(wins, eps)
+    return f"{100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({len(rates)} tasks x 50 episodes)"
+
+
+def reproduction() -> None:
+    """The pilot's two fixed runs (80c23b2) against the same runs of the grid (this protocol's commit)."""
+    for f in sorted((HERE / "pilot").glob("*.json")):
+        new_path = HERE / "results" / f.name
+        if not new_path.is_file():
+            print(f"pilot {f.stem}: not re-run yet")
+            continue
+        old, new = json.loads(f.read_text()), json.loads(new_path.read_text())
+        where = {"run", "eval_s"}  # the run folder and the wall time differ by construction
+        same_eval = {k: v for k, v in new["eval"].items() if k not in where} == {
+            k: v for k, v in old["eval"].items() if k not in where
+        }
+        keys = ("env_steps", "success_rate_recent", "w_imi", "w_bc", "reward_con")
+        same_train = all(new["train"].get(k) == old["train"].get(k) for k in keys)
+        print(
+            f"pilot {f.stem}: evaluation identical {same_eval}, final training metrics identical {same_train} "
+            f"(pilot {old['eval']['success_rate']}, grid {new['eval']['success_rate']})"
+        )
+
+
+def main() -> None:
+    arms = {
+        "annealing": runs(HERE, "anneal"),
+        "fixed 0.25": runs(HERE, "fixed"),
+        "w = 0": runs(HERE / "w0", "fixed"),
+    }
+    keys = whole_rounds(arms)
+    seeds = sorted({k[2] for k in keys})
+    print("finished runs: " + ", ".join(f"{n} {len(a)}" for n, a in arms.items()) + f"; whole seed rounds: {seeds}")
+    if not keys:
+        return
+    base = baselines()
+    print(f"replay baseline {pooled_baseline(base, 'replay')}; zero action {pooled_baseline(base, 'zero')}")
+    for name, arm in arms.items():
+        print(f"{name}: {pooled(arm, keys)}")
+    an, fx, w0 = arms["annealing"], arms["fixed 0.25"], arms["w = 0"]
+    diff(an, fx, keys, "primary: annealing - fixed 0.25")
+    diff(fx, w0, keys, "secondary: fixed 0.25 - (w = 0)")
+    diff(an, w0, keys, "secondary: annealing - (w = 0)")
+    print("per task, success % per seed (annealing / fixed 0.25 / w = 0; replay, zero):")
+    for task in sorted({k[:2] for k in keys}):
+        cells = [
+            name + " " + "/".join(f"{100 * float(arm[(*task, s)]['success_rate']):.0f}" for s in seeds)
+            for name, arm in (("anneal", an), ("fixed", fx), ("w=0", w0))
+        ]
+        b = base.get(task, {})
+        print(
+            f"  {task[0]} x {task[1]}: " + ", ".join(cells) + f"; replay {100 * b.get('replay', float('nan')):.0f}, "
+            f"zero {100 * b.get('zero', float('nan')):.0f}"
+        )
+    events = [int(an[k]["anneal_events"]) for k in keys]
+    w_final = [float(an[k]["w_imi_final"]) for k in keys]
+    never = sum(e == 0 for e in events)
+    print(
+        f"mechanism: anneal events per annealing run {sorted(events)}; {never} of {len(events)} never annealed; "
+        f"final w_imi min {min(w_final):.3f}, median {sorted(w_final)[len(w_final) // 2]:.3f}, max {max(w_final):.3f}"
+    )
+    mins = {n: [float(a[k]["cpu_min"]) for k in keys] for n, a in arms.items()}
+    print("CPU minutes per run: " + ", ".join(f"{n} {sum(v) / len(v):.1f}" for n, v in mins.items()))
+    reproduction()
+
+
+if __name__ == "__main__":
+    main()
