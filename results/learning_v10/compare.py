@@ -8,25 +8,18 @@ replay and zero-action baselines; the anneal events per run; the pilot's reprodu
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 from pathlib import Path
 
 from eadex.stats import paired_bootstrap, wilson
 
 HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("v9_compare", HERE.parent / "learning_v9" / "compare.py")
+assert _spec is not None and _spec.loader is not None
+_v9 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_v9)  # its runs(), pooled() and identical() (the reproduction check), reused
 Key = tuple[str, str, int]
-
-
-def runs(folder: Path, mode: str) -> dict[Key, dict[str, str]]:
-    """The finished low-cost runs of ``mode`` in a grid folder, by (hand, object, seed)."""
-    if not (folder / "grid.csv").is_file():
-        return {}
-    rows = csv.DictReader(open(folder / "grid.csv"))
-    return {
-        (r["hand"], r["object"], int(r["seed"])): r
-        for r in rows
-        if r["status"] == "ok" and r["suite"] == "lowcost" and r["mode"] == mode
-    }
 
 
 def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]]) -> list[Key]:
@@ -39,13 +32,6 @@ def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]]) -> list[Key]:
         if len(common) == 9 and all(len(p) == 9 for p in per):
             keys += sorted(common)
     return keys
-
-
-def pooled(arm: dict[Key, dict[str, str]], keys: list[Key]) -> str:
-    eps = sum(int(arm[k]["episodes"]) for k in keys)
-    wins = round(sum(float(arm[k]["success_rate"]) * int(arm[k]["episodes"]) for k in keys))
-    lo, hi = wilson(wins, eps)
-    return f"{100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({eps} episodes)"
 
 
 def diff(a: dict[Key, dict[str, str]], b: dict[Key, dict[str, str]], keys: list[Key], name: str) -> None:
@@ -79,12 +65,7 @@ def reproduction() -> None:
             print(f"pilot {f.stem}: not re-run yet")
             continue
         old, new = json.loads(f.read_text()), json.loads(new_path.read_text())
-        where = {"run", "eval_s"}  # the run folder and the wall time differ by construction
-        same_eval = {k: v for k, v in new["eval"].items() if k not in where} == {
-            k: v for k, v in old["eval"].items() if k not in where
-        }
-        keys = ("env_steps", "success_rate_recent", "w_imi", "w_bc", "reward_con")
-        same_train = all(new["train"].get(k) == old["train"].get(k) for k in keys)
+        same_eval, same_train = _v9.identical(new, old)
         print(
             f"pilot {f.stem}: evaluation identical {same_eval}, final training metrics identical {same_train} "
             f"(pilot {old['eval']['success_rate']}, grid {new['eval']['success_rate']})"
@@ -93,9 +74,9 @@ def reproduction() -> None:
 
 def main() -> None:
     arms = {
-        "annealing": runs(HERE, "anneal"),
-        "fixed 0.25": runs(HERE, "fixed"),
-        "w = 0": runs(HERE / "w0", "fixed"),
+        "annealing": _v9.runs(HERE, "anneal"),
+        "fixed 0.25": _v9.runs(HERE, "fixed"),
+        "w = 0": _v9.runs(HERE / "w0", "fixed"),
     }
     keys = whole_rounds(arms)
     seeds = sorted({k[2] for k in keys})
@@ -105,7 +86,7 @@ def main() -> None:
     base = baselines()
     print(f"replay baseline {pooled_baseline(base, 'replay')}; zero action {pooled_baseline(base, 'zero')}")
     for name, arm in arms.items():
-        print(f"{name}: {pooled(arm, keys)}")
+        print(f"{name}: {_v9.pooled(arm, keys)}")
     an, fx, w0 = arms["annealing"], arms["fixed 0.25"], arms["w = 0"]
     diff(an, fx, keys, "primary: annealing - fixed 0.25")
     diff(fx, w0, keys, "secondary: fixed 0.25 - (w = 0)")

@@ -81,16 +81,21 @@ def per_task(
         print(f"  {task[0]} × {task[1]} (seeds {seeds}): " + ", ".join(cells))
 
 
+def identical(new: dict, old: dict) -> tuple[bool, bool]:
+    """Two result JSONs of the same run spec: (evaluation identical, final training metrics identical)."""
+    where = {"run", "eval_s"}  # the run folder and the wall time differ by construction
+    same_eval = {k: v for k, v in new["eval"].items() if k not in where} == {
+        k: v for k, v in old["eval"].items() if k not in where
+    }
+    keys = ("env_steps", "success_rate_recent", "w_imi", "w_bc", "reward_con")
+    return same_eval, all(new["train"].get(k) == old["train"].get(k) for k in keys)
+
+
 def reproduction() -> None:
     """Two of v8's fixed runs re-run from v9's commit: evaluation and final training metrics, equal?"""
     for f in sorted(HERE.glob("repro*/results/*.json")):
         new, old = json.loads(f.read_text()), json.loads((V8 / "results" / f.name).read_text())
-        where = {"run", "eval_s"}  # the run folder and the wall time differ by construction
-        same_eval = {k: v for k, v in new["eval"].items() if k not in where} == {
-            k: v for k, v in old["eval"].items() if k not in where
-        }
-        keys = ("env_steps", "success_rate_recent", "w_imi", "w_bc", "reward_con")
-        same_train = all(new["train"].get(k) == old["train"].get(k) for k in keys)
+        same_eval, same_train = identical(new, old)
         print(
             f"reproduction {f.stem}: evaluation identical {same_eval}, final training metrics identical {same_train} "
             f"(v8 {old['eval']['success_rate']}, now {new['eval']['success_rate']})"
