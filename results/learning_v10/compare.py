@@ -12,7 +12,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-from eadex.stats import paired_bootstrap, wilson
+from eadex.stats import paired_bootstrap
 
 HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("v9_compare", HERE.parent / "learning_v9" / "compare.py")
@@ -41,20 +41,14 @@ def diff(a: dict[Key, dict[str, str]], b: dict[Key, dict[str, str]], keys: list[
     print(f"{name}: {100 * d['mean_diff']:+.1f} [{lo:+.1f}, {hi:+.1f}] pp over {len(keys)} pairs ({verdict})")
 
 
-def baselines() -> dict[tuple[str, str], dict[str, float]]:
-    out: dict[tuple[str, str], dict[str, float]] = {}
+def baselines() -> dict[str, dict[tuple[str, str], dict[str, str]]]:
+    """The finished baselines' rows of grid_baselines.csv, by policy ("replay", "zero"), then (hand, object)."""
+    out: dict[str, dict[tuple[str, str], dict[str, str]]] = {}
     path = HERE / "grid_baselines.csv"
     for r in csv.DictReader(open(path)) if path.is_file() else []:
         if r["status"] == "ok":
-            out.setdefault((r["hand"], r["object"]), {})[r["policy"]] = float(r["success_rate"])
+            out.setdefault(r["policy"], {})[(r["hand"], r["object"])] = r
     return out
-
-
-def pooled_baseline(base: dict[tuple[str, str], dict[str, float]], policy: str) -> str:
-    rates = [v[policy] for v in base.values() if policy in v]
-    wins, eps = round(sum(rates) * 50), 50 * len(rates)
-    lo, hi = wilson(wins, eps)
-    return f"{100 * wins / eps:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}] ({len(rates)} tasks x 50 episodes)"
 
 
 def reproduction() -> None:
@@ -84,7 +78,8 @@ def main() -> None:
     if not keys:
         return
     base = baselines()
-    print(f"replay baseline {pooled_baseline(base, 'replay')}; zero action {pooled_baseline(base, 'zero')}")
+    replay, zero = base.get("replay", {}), base.get("zero", {})
+    print(f"replay baseline {_v9.pooled(replay, sorted(replay))}; zero action {_v9.pooled(zero, sorted(zero))}")
     for name, arm in arms.items():
         print(f"{name}: {_v9.pooled(arm, keys)}")
     an, fx, w0 = arms["annealing"], arms["fixed 0.25"], arms["w = 0"]
@@ -97,10 +92,14 @@ def main() -> None:
             name + " " + "/".join(f"{100 * float(arm[(*task, s)]['success_rate']):.0f}" for s in seeds)
             for name, arm in (("anneal", an), ("fixed", fx), ("w=0", w0))
         ]
-        b = base.get(task, {})
+        rates = {
+            name: 100 * float(rows[task]["success_rate"]) if task in rows else float("nan")
+            for name, rows in (("replay", replay), ("zero", zero))
+        }
         print(
-            f"  {task[0]} x {task[1]}: " + ", ".join(cells) + f"; replay {100 * b.get('replay', float('nan')):.0f}, "
-            f"zero {100 * b.get('zero', float('nan')):.0f}"
+            f"  {task[0]} x {task[1]}: "
+            + ", ".join(cells)
+            + f"; replay {rates['replay']:.0f}, zero {rates['zero']:.0f}"
         )
     events = [int(an[k]["anneal_events"]) for k in keys]
     w_final = [float(an[k]["w_imi_final"]) for k in keys]

@@ -34,7 +34,6 @@ for i in range(N+50):
     if i>=50:
         T=g["_TT"]
         for (k1,t1),(k2,t2) in zip(T,T[1:]): acc[k1]+=(t2-t1)/1e3/N
-stm=[l for l in new if "_T.append" in l]
 for ln_i,l in enumerate(new):
     m=re.match(r"    _T.append\(\((\d+)", l)
     if m: print(f"{acc[int(m.group(1))]:7.1f} us  {new[ln_i+1].strip()[:90]}")
