@@ -41,10 +41,11 @@ def diff(a: dict[Key, dict[str, str]], b: dict[Key, dict[str, str]], keys: list[
     print(f"{name}: {100 * d['mean_diff']:+.1f} [{lo:+.1f}, {hi:+.1f}] pp over {len(keys)} pairs ({verdict})")
 
 
-def baselines() -> dict[str, dict[tuple[str, str], dict[str, str]]]:
-    """The finished baselines' rows of grid_baselines.csv, by policy ("replay", "zero"), then (hand, object)."""
+def baselines(folder: Path = HERE) -> dict[str, dict[tuple[str, str], dict[str, str]]]:
+    """The finished baselines' rows of ``folder``'s grid_baselines.csv, by policy ("replay", "zero"), then (hand,
+    object)."""
     out: dict[str, dict[tuple[str, str], dict[str, str]]] = {}
-    path = HERE / "grid_baselines.csv"
+    path = folder / "grid_baselines.csv"
     for r in csv.DictReader(open(path)) if path.is_file() else []:
         if r["status"] == "ok":
             out.setdefault(r["policy"], {})[(r["hand"], r["object"])] = r
