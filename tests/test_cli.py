@@ -132,6 +132,12 @@ def test_train_flags_config_file_round_trip(tmp_path: Path, capsys: pytest.Captu
     assert main(_train_args(tmp_path, "a", *flags)) == 0
     out = capsys.readouterr().out
     assert "annealing calibrated on 4 open-loop replay episodes" in out and "logger: tensorboard" in out
+    # the trained policy is reported next to both baselines, on the same episodes, and kept in eval.json
+    lines = {ln.split(":")[0].strip(): ln for ln in out.splitlines() if " over 2 episodes" in ln}
+    assert set(lines) == {"demo replay (open loop)", "zero action", "trained policy"}
+    ev = json.loads((tmp_path / "a" / "eval.json").read_text())
+    assert {k: ev[k]["episodes"] for k in ev} == {"trained": 2, "replay": 2, "zero": 2}
+    assert ev["zero"]["policy"] == "zero" and ev["replay"]["policy"] == "replay"
     a = load_run_config(tmp_path / "a")
     assert (a.iterations, a.ppo.learning_rate, a.task.rewards.w_con) == (2, 1e-4, 2.0)
     assert a.annealing is not None and a.annealing.window == 5 and a.annealing.tau_k > 0  # override + calibration

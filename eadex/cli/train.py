@@ -284,9 +284,11 @@ def _train(args: argparse.Namespace) -> int:
     trainer.close()
     n = args.eval_episodes
     base = evaluate_baseline(trainer.cfg, "replay", episodes=n)
+    zero = evaluate_baseline(trainer.cfg, "zero", episodes=n)
     res = evaluate_run(run_dir, episodes=n)
-    atomic_write_text(run_dir / "eval.json", json.dumps({"trained": res, "replay": base}, indent=2))
+    atomic_write_text(run_dir / "eval.json", json.dumps({"trained": res, "replay": base, "zero": zero}, indent=2))
     print(_line("demo replay (open loop)", base))
+    print(_line("zero action            ", zero))
     print(_line("trained policy         ", res))
     print(f"run folder: {run_dir}")
     return 0
