@@ -7,8 +7,9 @@ on the same runs, descriptive::
     python results/learning_v11/compare.py --runs <grid>/runs     # first rebuild mechanism.csv from the run folders
 
 ``mechanism.csv`` holds, per run, the mean contact reward and training success over its first and its last 10% of
-epochs (from each run's ``metrics.jsonl``, which is not committed: 900 lines per run) and the epoch of its first
-anneal.
+epochs (from each run's ``metrics.jsonl``, which is not committed: 900 lines per run), the epoch of its first
+anneal, and the fraction of its epochs after the critic warm-up at the adaptive learning rate's 1e-5 floor (not in
+the protocol: added, descriptive, after seed 1's metrics showed it).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ Key = tuple[str, str, int]
 MECHANISM = HERE / "mechanism.csv"
 FIELDS = (
     "key", "epochs", "tau_k", "con_first", "con_last", "succ_first", "succ_last", "first_anneal_epoch", "w_imi_last",
+    "lr_floor_frac",
 )  # fmt: skip
 
 
@@ -53,6 +55,13 @@ def tenth(rows: list[dict[str, Any]], field: str, last: bool) -> float:
     return mean(float(r.get(field) or 0.0) for r in part)
 
 
+def lr_floor(rows: list[dict[str, Any]]) -> float:
+    """The fraction of a run's epochs after the critic warm-up whose learning rate sits at rsl-rl's 1e-5 floor of
+    the adaptive schedule (within 10%)."""
+    after = [float(r["learning_rate"]) for r in rows if not r.get("critic_warmup")]
+    return sum(lr <= 1.1e-5 for lr in after) / max(1, len(after))
+
+
 def rebuild_mechanism(run_dirs: Path) -> None:
     """``mechanism.csv`` from each run's ``metrics.jsonl`` under ``run_dirs``."""
     out = []
@@ -72,6 +81,7 @@ def rebuild_mechanism(run_dirs: Path) -> None:
             "succ_last": f"{tenth(rows, 'success_rate_recent', True):.4f}",
             "first_anneal_epoch": anneals[0] if anneals else "",
             "w_imi_last": f"{float(rows[-1]['w_imi']):.4f}",
+            "lr_floor_frac": f"{lr_floor(rows):.3f}",
         })  # fmt: skip
     with open(MECHANISM, "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
@@ -94,7 +104,8 @@ def mechanism(an: dict[Key, dict[str, str]], keys: list[Key]) -> None:
     for r in csv.DictReader(open(MECHANISM)):
         print(
             f"  {r['key']:34s} r_con {float(r['con_first']):.3f} -> {float(r['con_last']):.3f}, "
-            f"train success {float(r['succ_first']):.2f} -> {float(r['succ_last']):.2f}"
+            f"train success {float(r['succ_first']):.2f} -> {float(r['succ_last']):.2f}, "
+            f"lr at the 1e-5 floor {100 * float(r['lr_floor_frac']):.0f}% of the epochs after warm-up"
             + (f", tau_k {float(r['tau_k']):.3f}" if r["tau_k"] else "")
             + (f" (first anneal {r['first_anneal_epoch']})" if r["first_anneal_epoch"] else "")
         )
