@@ -20,17 +20,18 @@ assert _spec is not None and _spec.loader is not None
 _v9 = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_v9)  # its runs(), pooled() and identical() (the reproduction check), reused
 Key = tuple[str, str, int]
+HANDS, OBJECTS = ("allegro", "inspire", "xhand"), ("box", "mixer", "waffleiron")
 
 
-def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]]) -> list[Key]:
-    """The task x seed keys of the seeds on which every arm finished all 9 tasks (only whole rounds count)."""
-    seeds = {k[2] for arm in arms.values() for k in arm}
+def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]], tasks: set[tuple[str, str]] | None = None) -> list[Key]:
+    """The task x seed keys of the seeds on which every arm finished every one of ``tasks`` (default: the 9 tasks of
+    this grid, all hands x objects seen); only whole rounds count."""
+    tasks = tasks if tasks is not None else {(h, o) for h in HANDS for o in OBJECTS}
     keys: list[Key] = []
-    for s in sorted(seeds):
-        per = [{k for k in arm if k[2] == s} for arm in arms.values()]
-        common = set.intersection(*per)
-        if len(common) == 9 and all(len(p) == 9 for p in per):
-            keys += sorted(common)
+    for s in sorted({k[2] for arm in arms.values() for k in arm}):
+        want = {(*t, s) for t in tasks}
+        if all(want <= set(arm) for arm in arms.values()):
+            keys += sorted(want)
     return keys
 
 
@@ -67,6 +68,48 @@ def reproduction() -> None:
         )
 
 
+def per_task(
+    named: tuple[tuple[str, dict[Key, dict[str, str]]], ...],
+    keys: list[Key],
+    replay: dict[tuple[str, str], dict[str, str]],
+    zero: dict[tuple[str, str], dict[str, str]],
+    label: str,
+) -> None:
+    """One line per task: each named arm's success % per seed, then the replay's and the zero action's."""
+    seeds = sorted({k[2] for k in keys})
+    print(f"per task, success % per seed ({label}; replay, zero):")
+    for task in sorted({k[:2] for k in keys}):
+        cells = [
+            name + " " + "/".join(f"{100 * float(arm[(*task, s)]['success_rate']):.0f}" for s in seeds)
+            for name, arm in named
+        ]
+        rates = {
+            name: 100 * float(rows[task]["success_rate"]) if task in rows else float("nan")
+            for name, rows in (("replay", replay), ("zero", zero))
+        }
+        print(
+            f"  {task[0]} x {task[1]}: "
+            + ", ".join(cells)
+            + f"; replay {rates['replay']:.0f}, zero {rates['zero']:.0f}"
+        )
+
+
+def anneal_events(an: dict[Key, dict[str, str]], keys: list[Key]) -> None:
+    """The anneal events per annealing run and the final w_imi (min, median, max)."""
+    events = [int(an[k]["anneal_events"]) for k in keys]
+    w_final = [float(an[k]["w_imi_final"]) for k in keys]
+    never = sum(e == 0 for e in events)
+    print(
+        f"mechanism: anneal events per annealing run {sorted(events)}; {never} of {len(events)} never annealed; "
+        f"final w_imi min {min(w_final):.3f}, median {sorted(w_final)[len(w_final) // 2]:.3f}, max {max(w_final):.3f}"
+    )
+
+
+def cpu_minutes(arms: dict[str, dict[Key, dict[str, str]]], keys: list[Key]) -> None:
+    mins = {n: [float(a[k]["cpu_min"]) for k in keys] for n, a in arms.items()}
+    print("CPU minutes per run: " + ", ".join(f"{n} {sum(v) / len(v):.1f}" for n, v in mins.items()))
+
+
 def main() -> None:
     arms = {
         "annealing": _v9.runs(HERE, "anneal"),
@@ -87,30 +130,9 @@ def main() -> None:
     diff(an, fx, keys, "primary: annealing - fixed 0.25")
     diff(fx, w0, keys, "secondary: fixed 0.25 - (w = 0)")
     diff(an, w0, keys, "secondary: annealing - (w = 0)")
-    print("per task, success % per seed (annealing / fixed 0.25 / w = 0; replay, zero):")
-    for task in sorted({k[:2] for k in keys}):
-        cells = [
-            name + " " + "/".join(f"{100 * float(arm[(*task, s)]['success_rate']):.0f}" for s in seeds)
-            for name, arm in (("anneal", an), ("fixed", fx), ("w=0", w0))
-        ]
-        rates = {
-            name: 100 * float(rows[task]["success_rate"]) if task in rows else float("nan")
-            for name, rows in (("replay", replay), ("zero", zero))
-        }
-        print(
-            f"  {task[0]} x {task[1]}: "
-            + ", ".join(cells)
-            + f"; replay {rates['replay']:.0f}, zero {rates['zero']:.0f}"
-        )
-    events = [int(an[k]["anneal_events"]) for k in keys]
-    w_final = [float(an[k]["w_imi_final"]) for k in keys]
-    never = sum(e == 0 for e in events)
-    print(
-        f"mechanism: anneal events per annealing run {sorted(events)}; {never} of {len(events)} never annealed; "
-        f"final w_imi min {min(w_final):.3f}, median {sorted(w_final)[len(w_final) // 2]:.3f}, max {max(w_final):.3f}"
-    )
-    mins = {n: [float(a[k]["cpu_min"]) for k in keys] for n, a in arms.items()}
-    print("CPU minutes per run: " + ", ".join(f"{n} {sum(v) / len(v):.1f}" for n, v in mins.items()))
+    per_task((("anneal", an), ("fixed", fx), ("w=0", w0)), keys, replay, zero, "annealing / fixed 0.25 / w = 0")
+    anneal_events(an, keys)
+    cpu_minutes(arms, keys)
     reproduction()
 
 

@@ -27,25 +27,16 @@ V10 = HERE.parent / "learning_v10"
 _spec = importlib.util.spec_from_file_location("v10_compare", V10 / "compare.py")
 assert _spec is not None and _spec.loader is not None
 _v10 = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_v10)  # its diff(), baselines() and v9's runs() and pooled() (as _v10._v9), reused
+_spec.loader.exec_module(_v10)  # its helpers and v9's runs() and pooled() (as _v10._v9)
 _v9 = _v10._v9
 Key = tuple[str, str, int]
+#: the protocol's 4 tasks
+TASKS = {("allegro", "box"), ("xhand", "box"), ("inspire", "mixer"), ("xhand", "mixer")}
 MECHANISM = HERE / "mechanism.csv"
 FIELDS = (
     "key", "epochs", "tau_k", "con_first", "con_last", "succ_first", "succ_last", "first_anneal_epoch", "w_imi_last",
     "lr_floor_frac",
 )  # fmt: skip
-
-
-def whole_rounds(arms: dict[str, dict[Key, dict[str, str]]]) -> list[Key]:
-    """The task x seed keys of the seeds on which both arms finished every task of the grid."""
-    tasks = {k[:2] for arm in arms.values() for k in arm}
-    keys: list[Key] = []
-    for s in sorted({k[2] for arm in arms.values() for k in arm}):
-        want = {(*t, s) for t in tasks}
-        if all(want <= set(arm) for arm in arms.values()):
-            keys += sorted(want)
-    return keys
 
 
 def tenth(rows: list[dict[str, Any]], field: str, last: bool) -> float:
@@ -90,13 +81,7 @@ def rebuild_mechanism(run_dirs: Path) -> None:
 
 
 def mechanism(an: dict[Key, dict[str, str]], keys: list[Key]) -> None:
-    events = [int(an[k]["anneal_events"]) for k in keys]
-    w_final = sorted(float(an[k]["w_imi_final"]) for k in keys)
-    print(
-        f"mechanism: anneal events per annealing run {sorted(events)}; {sum(e == 0 for e in events)} of "
-        f"{len(events)} never annealed; final w_imi min {w_final[0]:.3f}, median {w_final[len(w_final) // 2]:.3f}, "
-        f"max {w_final[-1]:.3f}"
-    )
+    _v10.anneal_events(an, keys)
     if not MECHANISM.is_file():
         print("mechanism.csv: not built (--runs)")
         return
@@ -132,7 +117,7 @@ def main() -> None:
     if args.runs is not None:
         rebuild_mechanism(args.runs)
     arms = {"annealing": _v9.runs(HERE, "anneal"), "fixed 0.25": _v9.runs(HERE, "fixed")}
-    keys = whole_rounds(arms)
+    keys = _v10.whole_rounds(arms, TASKS)
     seeds = sorted({k[2] for k in keys})
     print("finished runs: " + ", ".join(f"{n} {len(a)}" for n, a in arms.items()) + f"; whole seed rounds: {seeds}")
     if not keys:
@@ -144,22 +129,10 @@ def main() -> None:
         print(f"{name}: {_v9.pooled(arm, keys)}")
     an, fx = arms["annealing"], arms["fixed 0.25"]
     _v10.diff(an, fx, keys, "primary: annealing - fixed 0.25")
-    print("per task, success % per seed (annealing / fixed 0.25; replay, zero):")
-    for task in sorted({k[:2] for k in keys}):
-        cells = [
-            name + " " + "/".join(f"{100 * float(arm[(*task, s)]['success_rate']):.0f}" for s in seeds)
-            for name, arm in (("anneal", an), ("fixed", fx))
-        ]
-        rates = {n: 100 * float(rows[task]["success_rate"]) for n, rows in (("replay", replay), ("zero", zero))}
-        print(
-            f"  {task[0]} x {task[1]}: "
-            + ", ".join(cells)
-            + f"; replay {rates['replay']:.0f}, zero {rates['zero']:.0f}"
-        )
+    _v10.per_task((("anneal", an), ("fixed", fx)), keys, replay, zero, "annealing / fixed 0.25")
     mechanism(an, keys)
     against_v10(arms, keys)
-    mins = {n: [float(a[k]["cpu_min"]) for k in keys] for n, a in arms.items()}
-    print("CPU minutes per run: " + ", ".join(f"{n} {sum(v) / len(v):.1f}" for n, v in mins.items()))
+    _v10.cpu_minutes(arms, keys)
 
 
 if __name__ == "__main__":
